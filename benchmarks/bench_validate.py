@@ -20,7 +20,7 @@ import numpy as np
 import diviseme  # noqa: F401  (registers the schema first)
 from diviseme.database import default_database
 from diviseme.usd import schema as s
-from diviseme.usd.validators import validate_file
+from diviseme.usd.validate.rules import validate_file
 
 FPS = 24
 SECONDS = 3600

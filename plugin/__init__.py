@@ -1,6 +1,6 @@
 """diviseme: di-viseme lip sync for USD pipelines (Breen, Bowers & Welsh)."""
 
-from . import schema_registration as _schema_registration
+from .usd import registration as _schema_registration
 
 _schema_registration.register()
 

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import sys
 
-from . import cohen_massaro, diviseme_method
 from .atomic import write_text
 from .database import Database, default_database
+from .methods import cohen_massaro
+from .methods import diviseme as diviseme_method
 from .visemes import VisemeTable, default_viseme_table
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from . import diviseme_method
 from .database import Database, default_database
 from .errors import InputError
 from .framerate import parse_fps
+from .methods import diviseme as diviseme_method
 from .tracks import Tracks, frame_times, interpolate
 from .utterance import Utterance
 from .visemes import VisemeTable, default_viseme_table
@@ -34,7 +34,7 @@ def generate(
         marks = diviseme_method.landmarks(utterance, db, table, parameters)
         weights = interpolate(marks, db.au_names, times)
     elif method == "cohen-massaro":
-        from . import cohen_massaro
+        from .methods import cohen_massaro
 
         marks = []
         weights = cohen_massaro.weights(utterance, db, table, times, parameters)

@@ -15,8 +15,8 @@ from pxr import Sdf, Usd, UsdGeom
 
 from diviseme.errors import RenderError, StageError
 from diviseme.framerate import parse_fps
+from diviseme.measure.skinning import SkelPoser, smooth_normals
 from diviseme.usd.open_stage import open_stage as open_usd
-from diviseme.usd.skinning import SkelPoser, smooth_normals
 
 from .camera import View, find_camera, framing_view, sensor_dict, usd_view
 from .geometry import RenderMesh, read_mesh, renderable_meshes

@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from diviseme import cohen_massaro
-from diviseme.cohen_massaro import Parameters, default_parameters, load_parameters
 from diviseme.database import default_database
 from diviseme.datafiles import bundled
 from diviseme.errors import DatabaseError
 from diviseme.generator import generate
+from diviseme.methods import cohen_massaro
+from diviseme.methods.cohen_massaro import Parameters, default_parameters, load_parameters
 from diviseme.utterance import Utterance
 from diviseme.visemes import default_viseme_table
 

@@ -67,7 +67,7 @@ def test_when_options_are_given_then_they_reach_the_layers(tmp_path, utterance, 
 
 
 def test_when_cohen_massaro_is_asked_then_the_method_is_recorded(tmp_path, utterance):
-    pytest.importorskip("diviseme.cohen_massaro")
+    pytest.importorskip("diviseme.methods.cohen_massaro")
     head = au_head(tmp_path / "head.usda")
     out = tmp_path / "cm.usda"
     assert diviseme(["generate", str(utterance), "--head", str(head), "-o", str(out),

@@ -8,10 +8,11 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from diviseme import cohen_massaro, diviseme_method
 from diviseme.database import default_database
 from diviseme.framerate import parse_fps
 from diviseme.generator import generate
+from diviseme.methods import cohen_massaro
+from diviseme.methods import diviseme as diviseme_method
 from diviseme.phonemes import PAUSE, default_phoneme_set
 from diviseme.utterance import Utterance
 

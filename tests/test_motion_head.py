@@ -12,8 +12,8 @@ from diviseme.generator import generate
 from diviseme.motion.combine import animate
 from diviseme.motion.head_motion import quaternions, rotation_angles
 from diviseme.motion.parameters import default_motion_parameters
-from diviseme.motion.usd_joints import _multiply
 from diviseme.readers import read_utterance
+from diviseme.usd.joints import _multiply
 
 STRESSED = "alignments/mfa/acoustic_corpus.TextGrid"
 

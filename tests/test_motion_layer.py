@@ -11,11 +11,11 @@ from usd_test_heads import au_head
 
 from diviseme.console import main as diviseme
 from diviseme.generator import generate
+from diviseme.measure.mouth import measure_stage
+from diviseme.measure.skinning import SkelPoser
 from diviseme.motion.combine import animate
 from diviseme.motion.parameters import default_motion_parameters
-from diviseme.usd.measure import measure_stage
 from diviseme.usd.shot import write_shot
-from diviseme.usd.skinning import SkelPoser
 from diviseme.utterance import Utterance
 
 LINE = [("_", 0.3), ("p", 0.08), ("A:", 0.2), ("b", 0.07), ("i:", 0.18), ("m", 0.08),
@@ -161,7 +161,7 @@ def test_when_a_motion_option_is_bad_then_one_line_and_nothing_written(tmp_path,
 
 
 def _joint_findings(stage):
-    from diviseme.usd.validators import validate_stage
+    from diviseme.usd.validate.rules import validate_stage
 
     return [f for f in validate_stage(stage, usd=False) if f.validator == "diviseme:JointMotion"
             or f.code.startswith("Rotation")]

@@ -145,8 +145,8 @@ def sample_head(repo_root):
 
 
 def test_measure_plot_reads_the_living_head_back_from_the_stage(face, sample_head, tmp_path):
-    from diviseme.usd.measure import measure_stage
-    from diviseme.usd.measure_plot import measurement_figure, stage_motion
+    from diviseme.measure.mouth import measure_stage
+    from diviseme.measure.plot import measurement_figure, stage_motion
     from diviseme.usd.shot import write_shot
 
     paths = write_shot(face, tmp_path / "shot.usda", head=sample_head, camera=False)
@@ -171,8 +171,8 @@ def test_measure_plot_reads_the_living_head_back_from_the_stage(face, sample_hea
 
 
 def test_measure_plot_of_a_speech_only_shot_has_no_motion_lanes(sample_head, tmp_path):
-    from diviseme.usd.measure import measure_stage
-    from diviseme.usd.measure_plot import stage_motion
+    from diviseme.measure.mouth import measure_stage
+    from diviseme.measure.plot import stage_motion
     from diviseme.usd.shot import write_shot
 
     paths = write_shot(generate(Utterance.from_items(LINE[:6])), tmp_path / "shot.usda",

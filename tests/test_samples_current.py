@@ -37,7 +37,7 @@ def _copy_inputs(samples_root, out):
 
 
 def test_when_regenerated_onto_any_head_then_every_shot_composes(tmp_path, samples_root):
-    pytest.importorskip("diviseme.cohen_massaro")
+    pytest.importorskip("diviseme.methods.cohen_massaro")
     _copy_inputs(samples_root, tmp_path)
     (tmp_path / "head").mkdir()
     au_head(tmp_path / "head" / "head.usda")

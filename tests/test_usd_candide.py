@@ -9,7 +9,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 from diviseme.console.head import main as head_main
 from diviseme.database import default_database
 from diviseme.errors import InputError
-from diviseme.usd.candide import candide_stage, read_wfm
+from diviseme.heads.candide import candide_stage, read_wfm
 
 
 @pytest.fixture(scope="module")

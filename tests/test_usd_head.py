@@ -7,8 +7,8 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from diviseme.database import default_database
-from diviseme.usd.head import build_head_stage
-from diviseme.usd.head_stage import export_stage
+from diviseme.heads.asset import export_stage
+from diviseme.heads.sample import build_head_stage
 
 EXTRA = ["blinkLeft", "blinkRight", "browRaise", "browLower", "smile", "frown"]
 

@@ -12,7 +12,7 @@ from usd_test_heads import ARKIT_SHAPES, arkit_head, au_head, au_offsets, build_
 from diviseme.database import default_database
 from diviseme.errors import StageError
 from diviseme.generator import generate
-from diviseme.usd.head_binding import bind_head, used_action_units
+from diviseme.usd.binding import bind_head, used_action_units
 from diviseme.usd.mapping import bundled_mappings, load_mapping
 from diviseme.usd.shot import write_shot
 from diviseme.utterance import Utterance

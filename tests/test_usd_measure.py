@@ -12,7 +12,7 @@ from usd_test_heads import LANDMARKS, arkit_head
 from diviseme.console import main as diviseme
 from diviseme.errors import StageError
 from diviseme.generator import generate
-from diviseme.usd.measure import FRAME_KEYS, measure_stage
+from diviseme.measure.mouth import FRAME_KEYS, measure_stage
 from diviseme.usd.shot import write_shot
 from diviseme.utterance import Utterance
 

@@ -14,9 +14,9 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 import diviseme
 from diviseme.errors import StageError
 from diviseme.generator import generate
-from diviseme.schema_registration import schema_dir
 from diviseme.usd import schema as s
 from diviseme.usd import schema_gen
+from diviseme.usd.registration import schema_dir
 from diviseme.utterance import Utterance
 
 APIS = (s.ACTION_UNIT_API, s.SPEECH_API, s.LANDMARKS_API)
@@ -213,4 +213,4 @@ def test_landmark_helpers_round_trip_and_refuse_mismatched_arrays():
 
 
 def test_import_diviseme_registered_the_schema():
-    assert diviseme.schema_registration.is_available()
+    assert diviseme.usd.registration.is_available()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-from diviseme.usd.skinning import SkelPoser, smooth_normals
+from diviseme.measure.skinning import SkelPoser, smooth_normals
 
 TOL = 1e-5
 

@@ -9,8 +9,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdValidation, Vt
 from usd_test_stages import clean_stage, prim
 
 from diviseme.usd import schema as s
-from diviseme.usd import validators as v
-from diviseme.usd.findings import Finding
+from diviseme.usd.validate import rules as v
+from diviseme.usd.validate.findings import Finding
 
 
 def _found(stage, validator: str | None = None, errors_only: bool = True) -> list[Finding]:

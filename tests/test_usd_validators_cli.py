@@ -67,7 +67,7 @@ def test_when_a_stage_cannot_be_opened_then_one_line_and_the_others_are_still_ch
 
 
 def test_env_prints_the_export_line_and_json(capsys):
-    from diviseme.schema_registration import schema_dir
+    from diviseme.usd.registration import schema_dir
 
     assert main(["env"]) == 0
     line = capsys.readouterr().out.strip()
@@ -83,7 +83,7 @@ def test_the_export_line_works_in_a_posix_shell(tmp_path):
     import subprocess
 
     from diviseme.console.env import export_line
-    from diviseme.schema_registration import schema_dir
+    from diviseme.usd.registration import schema_dir
 
     script = f'PXR_PLUGINPATH_NAME=/other; {export_line(str(schema_dir()))}; ' \
              'printf %s "$PXR_PLUGINPATH_NAME"'

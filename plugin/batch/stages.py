@@ -128,7 +128,7 @@ def write_shot(row: Row, tracks, shot: Path, layer: Path, audio: Path | None, te
 
 def validate_shot(shot: Path) -> None:
     """Fail the row when diviseme's validators or USD's own find an error in its shot stage."""
-    from ..usd.validators import validate_file
+    from ..usd.validate.rules import validate_file
 
     errors = [f for f in validate_file(shot) if f.is_error]
     if errors:

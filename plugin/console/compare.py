@@ -109,7 +109,7 @@ def body(args) -> int:
     database = load_database(args.database) if args.database else None
     cm = None
     if args.cm_parameters:
-        from ..cohen_massaro import load_parameters
+        from ..methods.cohen_massaro import load_parameters
 
         cm = load_parameters(args.cm_parameters)
     results = compare(utterance, fps=args.fps, start_frame=args.start_frame, database=database,

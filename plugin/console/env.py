@@ -37,7 +37,7 @@ def export_line(folder: str) -> str:
 
 def _body(args) -> int:
     from .. import __version__
-    from ..schema_registration import is_available, schema_dir
+    from ..usd.registration import is_available, schema_dir
 
     folder = str(schema_dir())
     if args.json:

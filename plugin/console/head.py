@@ -23,7 +23,7 @@ from .common import info, parser, run
 
 
 def _body(args) -> int:
-    from ..usd.head_stage import export_stage
+    from ..heads.asset import export_stage
 
     out = Path(args.output)
     if out.suffix not in (".usda", ".usdc", ".usd"):
@@ -31,7 +31,7 @@ def _body(args) -> int:
 
         raise UsageError(f"-o must end in .usda, .usdc or .usd, not {out.suffix!r}", str(out))
     if args.from_candide:
-        from ..usd.candide import candide_stage, load_mapping, read_wfm
+        from ..heads.candide import candide_stage, load_mapping, read_wfm
 
         model = read_wfm(args.from_candide)
         mapping = load_mapping(args.mapping) if args.mapping else None
@@ -45,7 +45,7 @@ def _body(args) -> int:
             f"{len(model.triangles)} triangles",
         )
         return 0
-    from ..usd.head import write_head
+    from ..heads.sample import write_head
 
     figures = write_head(out, texture=not args.no_texture)
     info(

@@ -53,12 +53,12 @@ def _table(m) -> str:
 
 def _body(args) -> int:
     from ..framerate import parse_frame_range
-    from ..usd.measure import measure_stage
+    from ..measure.mouth import measure_stage
 
     frames = parse_frame_range(args.frames) if args.frames else None
     m = measure_stage(args.stage, mesh=args.mesh, frames=frames)
     if args.plot:
-        from ..usd.measure_plot import plot_measurement, stage_motion
+        from ..measure.plot import plot_measurement, stage_motion
 
         plot_measurement(m, args.plot, motion=stage_motion(m))
         common.info(args, f"wrote {args.plot}")

@@ -22,7 +22,7 @@ NAME = "validate"
 
 
 def _check(path: str, args) -> dict:
-    from ..usd.validators import validate_file
+    from ..usd.validate.rules import validate_file
 
     try:
         findings = validate_file(path, diviseme=not args.usd_only, usd=not args.diviseme_only)

@@ -55,7 +55,7 @@ def build_anim_layer(
     the Skeleton's ``skel:animationSource`` (and, when the asset lacks it, the
     SkelBindingAPI that property belongs to). One sample a frame, time code = frame.
     With ``tracks.joints`` (head motion) and the skeleton's rest pose ``joint_rest``
-    (diviseme.motion.usd_joints.skeleton_rest) the joints' rotations are written too.
+    (diviseme.usd.joints.skeleton_rest) the joints' rotations are written too.
     """
     names = list(tracks.au_names if shape_names is None else shape_names)
     if weights is None:  # rounded to 1e-6 so float noise (1e-15) does not reach the file
@@ -91,7 +91,7 @@ def build_anim_layer(
         for frame, row in zip(frames, values):
             layer.SetTimeSample(attr_path, frame, Vt.FloatArray.FromNumpy(row))
         if getattr(tracks, "joints", None) is not None and joint_rest is not None:
-            from ..motion.usd_joints import author_joint_motion
+            from .joints import author_joint_motion
 
             author_joint_motion(layer, anim_path, frames, tracks.joints, joint_rest)
     return layer

@@ -71,7 +71,7 @@ DB_VISEME_MEMBERS = "diviseme:database:visemeMembers"
 
 def ensure_registered() -> None:
     """Raise StageError when USD does not know the schema (its registry was built too early)."""
-    from ..schema_registration import is_available, register, schema_dir
+    from .registration import is_available, register, schema_dir
 
     register()
     if not is_available():

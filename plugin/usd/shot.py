@@ -15,7 +15,7 @@ from ..database import default_database
 from ..errors import DivisemeError, StageError
 from ..tracks import Tracks
 from .anim_layer import LAYER_SUFFIXES, build_anim_layer, set_timing
-from .head_binding import bind_head, used_action_units
+from .binding import bind_head, used_action_units
 from .mapping import Mapping
 from .open_stage import open_stage
 from .schema import LANDMARK_INDICES, LANDMARK_NAMES
@@ -265,7 +265,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
 
     joint_rest = None
     if getattr(tracks, "joints", None) is not None:  # head motion: needs the rest pose
-        from ..motion.usd_joints import skeleton_rest
+        from .joints import skeleton_rest
 
         joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
     anim_layer = build_anim_layer(

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..usd.findings import Finding, error, warning
-from .parameters import default_motion_parameters
+from ...motion.parameters import default_motion_parameters
+from .findings import Finding, error, warning
 
 UNIT_TOLERANCE = 1e-3
 ANGLE_TOLERANCE = 0.05  # degrees: float32 storage and rounding
@@ -50,7 +50,7 @@ def check_joint_motion(prim) -> list[Finding]:
     pose and no frame-to-frame jump above max_speed / fps (warnings)."""
     from pxr import UsdSkel
 
-    from ..usd.schema import SPEECH_API
+    from ..schema import SPEECH_API
 
     anim = UsdSkel.Animation(prim)
     attr = anim.GetRotationsAttr()

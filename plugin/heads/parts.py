@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .head_geometry import MeshData
+from .geometry import MeshData
 
 __all__ = ["build_cavity", "build_eye", "build_parts", "build_teeth", "build_tongue", "uv_sphere"]
 
@@ -148,7 +148,7 @@ def build_cavity(teeth: dict) -> MeshData:
 
 def build_parts(params: dict) -> dict[str, MeshData]:
     """Every mesh of the sample head at rest, keyed by prim name."""
-    from .head_geometry import build_face
+    from .geometry import build_face
 
     teeth, eyes = params["teeth"], params["eyes"]
     parts = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DatabaseError
-from .head_geometry import MeshData
+from .geometry import MeshData
 
 __all__ = ["CONTROLS", "jaw_weights", "pose", "shape_offsets"]
 

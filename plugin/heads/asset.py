@@ -10,9 +10,9 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 
 from ..atomic import atomic_path
 from ..errors import StageError
-from .head_geometry import MeshData
-from .schema import REQUIRED_LANDMARKS
-from .skinning import smooth_normals
+from ..measure.skinning import smooth_normals
+from ..usd.schema import REQUIRED_LANDMARKS
+from .geometry import MeshData
 
 __all__ = ["JOINTS", "ShapeInfo", "Skinning", "define_head", "export_stage", "rounded"]
 
@@ -152,7 +152,7 @@ def define_head(
     """Author /Head (SkelRoot, Skel, Geom, Looks) on ``stage``; no animation opinions."""
     from functools import partial
 
-    from . import schema
+    from ..usd import schema
 
     # The head is written before anything needs the schema registry: author unchecked.
     apply_action_unit = partial(schema.apply_action_unit, checked=False)

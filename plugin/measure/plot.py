@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..atomic import atomic_path
 from ..errors import DivisemeError, StageError
-from .measure import Measurement
+from .mouth import Measurement
 
 SERIES = (("aperture_mm", "lip aperture", "#d62728"), ("width_mm", "mouth width", "#1f77b4"),
           ("protrusion_mm", "lip protrusion", "#2ca02c"))
@@ -17,8 +17,8 @@ SERIES = (("aperture_mm", "lip aperture", "#d62728"), ("width_mm", "mouth width"
 def stage_motion(measurement: Measurement):
     """The living head of the measured shot at the measured frames (diviseme.motion), or
     None when its animation has neither the non-speech shapes nor joint rotations."""
-    from ..motion.stage_motion import read_stage_motion
-    from .open_stage import open_stage
+    from ..usd.open_stage import open_stage
+    from ..usd.stage_motion import read_stage_motion
 
     if not measurement.animation or not measurement.frames:
         return None
@@ -29,7 +29,7 @@ def stage_motion(measurement: Measurement):
 
 def measurement_figure(measurement: Measurement, title: str = "", motion=None):
     """The figure: the phoneme strip, three curves in mm, then the lanes of ``motion``
-    (a diviseme.motion.stage_motion.StageMotion: its shapes, then its head rotation)."""
+    (a diviseme.usd.stage_motion.StageMotion: its shapes, then its head rotation)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

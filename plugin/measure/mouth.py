@@ -15,8 +15,8 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..errors import InputError, StageError
-from .open_stage import open_stage
-from .schema import LANDMARKS_API, REQUIRED_LANDMARKS, read_landmarks, read_speech
+from ..usd.open_stage import open_stage
+from ..usd.schema import LANDMARKS_API, REQUIRED_LANDMARKS, read_landmarks, read_speech
 
 FRAME_KEYS = ("frame", "time", "phoneme", "aperture_mm", "width_mm", "protrusion_mm")
 

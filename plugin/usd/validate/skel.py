@@ -8,7 +8,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import schema as s
+from .. import schema as s
 from .findings import Finding, error, listed, warning
 
 #: Tolerance on weights: the writer clips to [0, 1] in float32.
@@ -20,7 +20,7 @@ _AU_PATTERN = re.compile(r"^au\d{2}_\w+$")
 
 @lru_cache(maxsize=1)
 def _bundled_au_names() -> frozenset[str]:
-    from ..database import default_database
+    from ...database import default_database
 
     return frozenset(default_database().au_names)
 

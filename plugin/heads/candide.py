@@ -11,8 +11,8 @@ from pxr import Usd
 
 from ..datafiles import bundled, load_json
 from ..errors import DatabaseError, InputError
-from .head_geometry import MeshData
-from .head_stage import ShapeInfo, Skinning, define_head
+from .asset import ShapeInfo, Skinning, define_head
+from .geometry import MeshData
 
 __all__ = ["CandideModel", "Unit", "candide_stage", "fapu", "read_wfm", "unit_name"]
 

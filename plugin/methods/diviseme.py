@@ -12,13 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-from .database import Database
-from .datafiles import bundled, load_json
-from .errors import DatabaseError
-from .phonemes import PAUSE
-from .tracks import Landmark
-from .utterance import Utterance
-from .visemes import CONSONANT_GROUPS, CONTEXT, VisemeTable
+from ..database import Database
+from ..datafiles import bundled, load_json
+from ..errors import DatabaseError
+from ..phonemes import PAUSE
+from ..tracks import Landmark
+from ..utterance import Utterance
+from ..visemes import CONSONANT_GROUPS, CONTEXT, VisemeTable
 
 
 @dataclass(frozen=True)

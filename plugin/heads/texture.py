@@ -9,7 +9,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..datafiles import bundled
 from ..errors import StageError
-from .head_geometry import MeshData, vermilion
+from .geometry import MeshData, vermilion
 
 __all__ = ["eye_texture", "skin_texture", "write_texture"]
 

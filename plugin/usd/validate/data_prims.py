@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from . import schema as s
+from .. import schema as s
 from .findings import Finding, error, listed, warning
 
 #: Intervals may touch to within this, as the utterance builder allows.
@@ -13,14 +13,14 @@ STRESS_VALUES = (-1, 0, 1, 2)
 
 
 def _viseme_ids() -> set[str]:
-    from ..visemes import CONTEXT, REST, default_viseme_table
+    from ...visemes import CONTEXT, REST, default_viseme_table
 
     return set(default_viseme_table().groups) | {CONTEXT, REST, "parts"}
 
 
 def check_speech_arrays(prim) -> list[Finding]:
     """DivisemeSpeechAPI arrays: parallel, finite, sorted, not overlapping, known symbols."""
-    from ..phonemes import default_phoneme_set
+    from ...phonemes import default_phoneme_set
 
     speech = s.read_speech(prim)
     if speech is None:
@@ -97,7 +97,7 @@ def _target_findings(prim, rel_name: str, types: tuple[str, ...]) -> list[Findin
 def check_database(prim) -> list[Finding]:
     """A DivisemeDatabase is complete: parallel arrays, 48 transitions, known AUs, degrees
     in [0, 1], vowel centres, and viseme groups that agree with the generator's table."""
-    from .database import database_problems
+    from ..database import database_problems
 
     if prim.GetTypeName() != s.DATABASE_TYPE:
         return []
@@ -107,8 +107,8 @@ def check_database(prim) -> list[Finding]:
 
 
 def _viseme_findings(prim) -> list[Finding]:
-    from ..phonemes import default_phoneme_set
-    from ..visemes import default_viseme_table
+    from ...phonemes import default_phoneme_set
+    from ...visemes import default_viseme_table
 
     groups = [str(g) for g in prim.GetAttribute(s.DB_VISEME_GROUPS).Get() or []]
     members = [str(m) for m in prim.GetAttribute(s.DB_VISEME_MEMBERS).Get() or []]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Usd, UsdSkel, Vt
 
-from .head_motion import JointMotion
+from ..motion.head_motion import JointMotion
 
 __all__ = ["JointRest", "skeleton_rest", "author_joint_motion"]
 

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .database import Database
-from .datafiles import bundled, load_json
-from .errors import DatabaseError
-from .phonemes import PAUSE
-from .utterance import Utterance
-from .visemes import CONSONANT_GROUPS, CONTEXT, VOWEL_GROUPS, VisemeTable
+from ..database import Database
+from ..datafiles import bundled, load_json
+from ..errors import DatabaseError
+from ..phonemes import PAUSE
+from ..utterance import Utterance
+from ..visemes import CONSONANT_GROUPS, CONTEXT, VOWEL_GROUPS, VisemeTable
 
 SCHEMA = "diviseme.CohenMassaroParameters"
 CLASSES = (*CONSONANT_GROUPS, *VOWEL_GROUPS, CONTEXT)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-SCHEMA_DIR = Path(__file__).resolve().parent.parent / "usd_schema"
+SCHEMA_DIR = Path(__file__).resolve().parents[2] / "usd_schema"
 #: Schema names whose presence proves the registration took effect.
 PROBE_TYPE = "DivisemeDatabase"
 _registered = False

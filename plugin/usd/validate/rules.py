@@ -1,7 +1,7 @@
 """The diviseme validators, registered with UsdValidation, and a runner that adds USD's own.
 
 Each check reports findings and never raises: an exception inside one becomes an error
-finding on the prim it was looking at. ``import diviseme.usd.validators`` registers them
+finding on the prim it was looking at. ``import diviseme.usd.validate.rules`` registers them
 under ``diviseme:`` names with the keyword ``DivisemeValidators``, so any host that runs
 UsdValidation by keyword or name can use them.
 """
@@ -12,11 +12,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..motion.validate_joints import check_joint_motion
-from . import schema as s
-from . import validators_data as data
-from . import validators_skel as skel
+from .. import schema as s
+from . import data_prims as data
+from . import skel
 from .findings import Finding
+from .joints import check_joint_motion
 
 KEYWORD = "DivisemeValidators"
 SUITE = "diviseme:AllValidators"
@@ -174,7 +174,7 @@ def validate_stage(stage, diviseme: bool = True, usd: bool = True) -> list[Findi
 
 def validate_file(path: str | Path, diviseme: bool = True, usd: bool = True) -> list[Finding]:
     """Open a stage (StageError if it cannot be opened) and validate it."""
-    from .open_stage import open_stage
+    from ..open_stage import open_stage
 
     return validate_stage(open_stage(path), diviseme=diviseme, usd=usd)
 

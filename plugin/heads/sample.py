@@ -10,9 +10,9 @@ from pxr import Usd
 from ..database import default_database
 from ..datafiles import bundled
 from ..errors import DatabaseError
-from .head_parts import build_parts
-from .head_shapes import jaw_weights, shape_offsets
-from .head_stage import ShapeInfo, Skinning, define_head, export_stage
+from .asset import ShapeInfo, Skinning, define_head, export_stage
+from .parts import build_parts
+from .shapes import jaw_weights, shape_offsets
 
 __all__ = [
     "EYE_TEXTURE",

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdSkel
 
-from .emotion import default_emotion_set
-from .usd_joints import skeleton_rest
+from ..motion.emotion import default_emotion_set
+from .joints import skeleton_rest
 
 __all__ = ["StageMotion", "read_stage_motion", "rotation_vectors"]
 
@@ -90,6 +90,6 @@ def read_stage_motion(stage: Usd.Stage, animation: str, skeleton: str | None,
         for i, frame in enumerate(frames):
             q = np.asarray(rotations.Get(Usd.TimeCode(frame)) or [], dtype=np.float64)
             if q.shape == (len(joints), 4):
-                # each sample is q_rest * q_motion (diviseme.motion.usd_joints)
+                # each sample is q_rest * q_motion (diviseme.usd.joints)
                 angles[i] = rotation_vectors(_multiply(_conjugate(rest_q), q)).sum(axis=0)
     return StageMotion(list(frames), names, weights, joints, angles)
