@@ -1,6 +1,13 @@
 """Render benchmark: per-frame overhead over bare Mitsuba, s/frame, scene load, RSS over frames.
 
-Usage: python benchmarks/bench_render.py [--frames 10] [--memory-frames 200] [--memory-spp 4]
+The overhead is diviseme's frame (pose, render, read back, EXR written on the writer thread
+while the next frame renders) against bare Mitsuba rendering the same static scene, at the
+review preset's samples, at each --size; the denoiser's own time is reported beside it, not in
+it (it buys the samples that bench_quality.py compares). Blocks of frames alternate so both
+see the same load on a shared machine.
+
+Usage: python benchmarks/bench_render.py [--size 320x240 --size 640x480] [--frames 8]
+       [--memory-frames 200] [--memory-spp 4]
 """
 
 from __future__ import annotations
@@ -39,10 +46,13 @@ def _stage(folder: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=480)
-    p.add_argument("--spp", type=int, default=64)
-    p.add_argument("--frames", type=int, default=10, help="frames timed for the overhead")
+    p.add_argument("--size", action="append", default=None,
+                   help="WxH timed for the overhead (320x240 and 640x480)")
+    p.add_argument("--spp", type=int, default=None, help="(the review preset's)")
+    p.add_argument("--no-denoise", action="store_true", help="time without the denoiser")
+    p.add_argument("--frames", type=int, default=8, help="frames timed for the overhead")
+    p.add_argument("--width", type=int, default=640, help="for the memory run")
+    p.add_argument("--height", type=int, default=480, help="for the memory run")
     p.add_argument("--memory-frames", type=int, default=200)
     p.add_argument("--memory-spp", type=int, default=4)
     p.add_argument("--variant", default="llvm_ad_rgb")
@@ -50,46 +60,66 @@ def main(argv: list[str] | None = None) -> dict:
 
     from diviseme.render import exr
     from diviseme.render.frames import FrameRenderer, Settings
+    from diviseme.render.overlap import FrameWriter
+    from diviseme.render.quality import resolve
     from diviseme.render.variants import choose
 
+    review = resolve("review")
+    spp = args.spp or review.spp
+    denoise = review.denoise and not args.no_denoise
     choice = choose(args.variant)
-    out: dict = {"variant": choice.variant, "resolution": f"{args.width}x{args.height}",
-                 "spp": args.spp}
+    out: dict = {"variant": choice.variant, "spp": spp, "denoise": denoise}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         stage = _stage(tmp)
         out["stage"] = str(stage)
-        t = time.perf_counter()
-        r = FrameRenderer(stage, Settings(args.width, args.height, args.spp), choice)
-        shot = r.shot
-        first_frame = int(shot.start)
-        layers, stats = r.render(first_frame)
-        out["scene_load_s"] = round(time.perf_counter() - t, 3)
-        out["first_frame_kernels_compiled"] = stats.compiled
-
         import mitsuba as mi
 
-        # Bare Mitsuba (the same scene, left static, rendered and read back) and our frame
-        # (pose, render, EXR) alternate, so that both see the same load on a shared machine.
-        mi.render(shot.scene, seed=0, spp=args.spp)
-        bare, ours, compiled = [], [], 0
-        span = max(1, int(shot.end) - first_frame)
-        for i in range(args.frames):
-            f = first_frame + 1 + i % span
+        for size in args.size or ["320x240", "640x480"]:
+            w, h = (int(v) for v in size.split("x"))
             t = time.perf_counter()
-            layers, stats = r.render(f)
-            exr.write_frame(exr.frame_path(tmp, "bench", f), layers, r.metadata(f, stats, 0.0))
-            ours.append(time.perf_counter() - t)
-            compiled += stats.compiled
-            t = time.perf_counter()
-            np.array(mi.render(shot.scene, seed=0, spp=args.spp))
-            bare.append(time.perf_counter() - t)
-        b, o = float(np.median(bare)), float(np.median(ours))
-        out.update(bare_s_per_frame=round(b, 4), s_per_frame=round(o, 4),
-                   overhead_ratio=round(o / b - 1.0, 4), steady_kernels_compiled=compiled)
+            r = FrameRenderer(stage, Settings(w, h, spp, denoise=denoise), choice)
+            shot = r.shot
+            first_frame = int(shot.start)
+            layers, stats = r.render(first_frame)
+            fig = {"scene_load_s": round(time.perf_counter() - t, 3),
+                   "first_frame_kernels_compiled": stats.compiled}
+            mi.render(shot.scene, seed=0, spp=spp)
+            span = max(1, int(shot.end) - first_frame)
+            bare, ours, denoiser, compiled = [], [], [], 0
+            block = max(1, args.frames // 2)
+            for start in range(0, args.frames, block):
+                frames = [first_frame + 1 + (start + i) % span for i in range(block)]
+                t = time.perf_counter()
+                spent = 0.0
+                with FrameWriter() as writer:
+                    for f in frames:
+                        layers, stats = r.render(f)
+                        spent += r.denoise_seconds
+                        denoiser.append(r.denoise_seconds)
+                        compiled += stats.compiled
+                        meta = r.metadata(f, stats, 0.0)
+                        writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
+                            exr.frame_path(tmp, "bench", f), layers, meta), lambda path: None)
+                ours.append((time.perf_counter() - t - spent) / len(frames))
+                t = time.perf_counter()
+                for _ in frames:
+                    np.array(mi.render(shot.scene, seed=0, spp=spp))
+                bare.append((time.perf_counter() - t) / len(frames))
+            b, o = float(np.median(bare)), float(np.median(ours))
+            fig.update(bare_s_per_frame=round(b, 4), s_per_frame=round(o, 4),
+                       overhead_ratio=round(o / b - 1.0, 4), steady_kernels_compiled=compiled)
+            if denoise:
+                fig["denoise_s_per_frame"] = round(float(np.median(denoiser)), 4)
+            out[size] = fig
+            print(f"{size}, {spp} spp: diviseme {o:.3f} s/frame (denoiser not counted), bare "
+                  f"Mitsuba {b:.3f} s/frame: overhead {100 * (o / b - 1):+.1f} %"
+                  + (f"; denoiser {fig['denoise_s_per_frame']:.3f} s/frame" if denoise else ""))
+            del r
 
         # Memory over many frames, at fewer samples to keep the run short.
         m = FrameRenderer(stage, Settings(args.width, args.height, args.memory_spp), choice)
+        shot = m.shot
         span = max(1, int(shot.end) - int(shot.start) + 1)
         t = time.perf_counter()
         for i in range(1, args.memory_frames + 1):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import inspect
 import json
 import os
 import platform
@@ -41,6 +42,15 @@ def _load(path: Path):
     return module
 
 
+def _call(module) -> dict:
+    """A benchmark's ``main()`` with its own defaults: one that parses arguments gets none,
+    never run.py's own command line."""
+    main = module.main
+    if "argv" in inspect.signature(main).parameters:
+        return main([]) or {}
+    return main() or {}
+
+
 def _flatten(prefix: str, value, out: dict) -> None:
     if isinstance(value, dict):
         for k, v in value.items():
@@ -63,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n== {name} ({path.name}) ==")
         started = time.perf_counter()
         try:
-            figures = _load(path).main() or {}
+            figures = _call(_load(path))
         except Exception:  # a broken benchmark is reported, the others still run
             traceback.print_exc()
             failed.append(name)

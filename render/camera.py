@@ -79,8 +79,11 @@ def sensor_dict(view: View, width: int, height: int, spp: int) -> dict:
     return {
         "type": "perspective", "fov_axis": "x", "fov": view.fov_x_deg,
         "near_clip": view.near, "far_clip": view.far, "to_world": to_world,
+        # A box filter: each sample lands in its own pixel only, so no pixel sums samples
+        # from other threads in a racing order (renders repeat bit for bit) and the noise
+        # stays per pixel, uncorrelated, which is what the denoiser was trained on.
         "film": {"type": "hdrfilm", "width": width, "height": height, "pixel_format": "rgba",
-                 "rfilter": {"type": "gaussian"}},
+                 "rfilter": {"type": "box"}},
         "sampler": sampler_dict(spp),
     }
 

@@ -37,10 +37,13 @@ def _header_value(value):
 def write_frame(target: str | os.PathLike, layers: dict[str, np.ndarray],
                 metadata: dict, compression: str = "zip") -> Path:
     """Write one frame atomically. ``layers``: 'RGBA' (H, W, 4), 'depth' (H, W),
-    'normal' (H, W, 3), 'albedo' (H, W, 3); metadata keys go under ``diviseme/``."""
+    'normal' (H, W, 3), 'albedo' (H, W, 3) and, for a denoised frame, optionally 'raw'
+    (H, W, 4): the undenoised beauty; metadata keys go under ``diviseme/``."""
     rgba = np.ascontiguousarray(layers["RGBA"], dtype=np.float16)
     channels = {"RGBA": rgba, "depth.Z": np.ascontiguousarray(layers["depth"], np.float32)}
-    for layer, names in (("normal", "XYZ"), ("albedo", "RGB")):
+    for layer, names in (("normal", "XYZ"), ("albedo", "RGB"), ("raw", "RGBA")):
+        if layer not in layers:
+            continue
         data = layers[layer]
         for i, c in enumerate(names):
             channels[f"{layer}.{c}"] = np.ascontiguousarray(data[:, :, i], dtype=np.float16)

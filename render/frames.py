@@ -17,6 +17,7 @@ from diviseme.errors import InputError, RenderError
 from diviseme.framerate import format_fps
 
 from . import exr
+from .overlap import FrameWriter
 from .variants import Choice, activate
 
 
@@ -28,6 +29,8 @@ class Settings:
     seed: int = 0
     compression: str = "zip"
     camera: str | None = None
+    denoise: bool = False
+    keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's ``raw`` layer
 
 
 @dataclass
@@ -108,7 +111,14 @@ class FrameRenderer:
         t = time.perf_counter()
         self.shot = ShotScene(stage_path, settings.width, settings.height, settings.spp,
                               settings.camera, warn)
+        self.denoiser = None
+        if settings.denoise:
+            from .denoise import for_render
+
+            self.denoiser = for_render(choice.variant, settings.width, settings.height,
+                                       self.shot.scene.sensors()[0])
         self.build_seconds = time.perf_counter() - t
+        self.denoise_seconds = 0.0  # of the last frame
 
     def render(self, frame: float, rest: bool = False) -> tuple[dict, KernelStats]:
         import mitsuba as mi
@@ -120,6 +130,12 @@ class FrameRenderer:
         # Channels: R G B A, then the aov integrator's depth, normal XYZ, albedo RGB.
         layers = {"RGBA": img[:, :, 0:4], "depth": _depth_to_z(img[:, :, 4], self.shot.view.fov_x_deg),
                   "normal": img[:, :, 5:8], "albedo": img[:, :, 8:11]}
+        if self.denoiser is not None:
+            from .denoise import denoise_layers
+
+            t = time.perf_counter()
+            layers = denoise_layers(layers, self.denoiser, self.settings.keep_raw)
+            self.denoise_seconds = time.perf_counter() - t
         return layers, stats
 
     def metadata(self, frame: float, stats: KernelStats, seconds: float) -> dict:
@@ -128,6 +144,7 @@ class FrameRenderer:
             "stage": str(shot.path), "shot": shot.name, "frame": int(frame),
             "timeCode": float(frame), "framesPerSecond": shot.fps, "fps": format_fps(shot.fps),
             "variant": self.choice.variant, "spp": self.settings.spp, "seed": self.settings.seed,
+            "denoised": self.denoiser is not None,
             "camera": shot.view.source, "lights": shot.light_source,
             "colorSpace": "lin_rec709 (Mitsuba rgb, scene-referred)",
             "depthUnits": "metres, camera-space Z; 0 where nothing was hit",
@@ -135,6 +152,9 @@ class FrameRenderer:
             "jitKernels": stats.launched, "jitKernelsCompiled": stats.compiled,
             "jitKernelsReused": stats.reused + stats.from_disk,
         }
+        if self.denoiser is not None:
+            meta["denoiser"] = self.denoiser.name
+            meta["rawLayer"] = "raw" if self.settings.keep_raw else ""
         for name, value in shot.weights(frame).items():
             meta[f"au/{name}"] = value
         return meta
@@ -213,19 +233,30 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
     log(f"variant {choice.variant} ({choice.reason}); camera: {renderer.shot.view.source}; "
         f"lights: {renderer.shot.light_source}; scene built in {renderer.build_seconds:.2f} s")
     progress = Progress(len(todo), quiet)
-    for f in todo:
-        t = time.perf_counter()
-        layers, stats = renderer.render(f)
-        seconds = time.perf_counter() - t
-        path = exr.write_frame(exr.frame_path(out_dir, shot, f), layers,
-                               renderer.metadata(f, stats, seconds), settings.compression)
-        result.written.append(path)
-        result.frame_seconds.append(seconds)
-        result.kernels.append(stats)
-        note = ""
-        if renderer.jit:
-            note = f", kernels {stats.compiled} compiled / {stats.reused + stats.from_disk} reused"
-        progress.step(f, seconds, note)
+    with FrameWriter() as writer:
+        for f in todo:
+            t = time.perf_counter()
+            layers, stats = renderer.render(f)
+            seconds = time.perf_counter() - t
+            meta = renderer.metadata(f, stats, seconds)
+            note = ""
+            if renderer.jit:
+                note = f", kernels {stats.compiled} compiled / {stats.reused + stats.from_disk} reused"
+            if renderer.denoiser is not None:
+                note += f", denoised in {renderer.denoise_seconds:.2f} s"
+
+            target = exr.frame_path(out_dir, shot, f)
+
+            def write(target=target, layers=layers, meta=meta):
+                return exr.write_frame(target, layers, meta, settings.compression)
+
+            def done(path, f=f, seconds=seconds, stats=stats, note=note):
+                result.written.append(path)
+                result.frame_seconds.append(seconds)
+                result.kernels.append(stats)
+                progress.step(f, seconds, note)
+
+            writer.submit(write, done)
     return result
 
 

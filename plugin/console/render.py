@@ -7,7 +7,12 @@ RGBA beauty in linear light plus depth, normal and albedo layers, with the stage
 fps, variant, spp and that frame's AU weights in the header. Each frame is written
 atomically; --resume keeps frames already complete.
 
-example: diviseme render shot.usda -o renders/ --frames 1001-1072 --resolution 640x480 --spp 32
+--quality draft|review|final picks the sample count and denoising measured to reach that
+preset's quality (render/quality.json); --spp and --denoise/--no-denoise override it. A
+denoised frame's RGBA is the denoised picture (what proxies, movies and compositors show);
+the raw beauty stays in the frame as the layer raw.R/G/B/A unless --no-keep-raw.
+
+example: diviseme render shot.usda -o renders/ --frames 1001-1072 --quality review
 """
 
 from __future__ import annotations
@@ -36,6 +41,17 @@ def check_size(resolution_text: str | None, spp: int | None) -> tuple[int, int] 
     return resolution(resolution_text) if resolution_text is not None else None
 
 
+def sample_settings(quality: str | None, spp: int | None,
+                    denoise: bool | None) -> tuple[int, bool]:
+    """Samples per pixel and denoising: the preset's, each overridden when given."""
+    if quality is None:
+        return (64 if spp is None else spp), bool(denoise)
+    from diviseme.render.quality import resolve
+
+    preset = resolve(quality)
+    return (preset.spp if spp is None else spp), (preset.denoise if denoise is None else denoise)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = parser("render", __doc__)
     p.add_argument("stage", help="shot stage (.usda/.usdc/.usd)")
@@ -44,7 +60,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="farm syntax: 1001-1072, 1001-1072x2, 1001,1010,1020-1030 "
                         "(default: the stage's whole range)")
     p.add_argument("--resolution", default="640x480", help="WIDTHxHEIGHT (640x480)")
-    p.add_argument("--spp", type=int, default=64, help="samples per pixel (64)")
+    p.add_argument("--spp", type=int, default=None,
+                   help="samples per pixel (the preset's; 64 without --quality)")
+    p.add_argument("--quality", choices=["draft", "review", "final"], default=None,
+                   help="a preset of samples and denoising measured for that quality")
+    p.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
+                   help="denoise with Open Image Denoise (OptiX on CUDA) "
+                        "(default: the preset's; off without --quality)")
+    p.add_argument("--keep-raw", action=argparse.BooleanOptionalAction, default=True,
+                   help="keep the undenoised beauty as the layer raw.RGBA (on)")
     p.add_argument("--variant", default=None,
                    help="Mitsuba variant, e.g. cuda_ad_rgb, llvm_ad_rgb, scalar_rgb "
                         "(default: the fastest that works here)")
@@ -72,8 +96,17 @@ def body(args: argparse.Namespace) -> int:
         stage = open_stage(args.stage)
         first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
         frames = list(range(first, last + 1))
+    spp, denoise = sample_settings(args.quality, args.spp, args.denoise)
     choice = choose(args.variant)
-    settings = Settings(w, h, args.spp, args.seed, args.compression, args.camera)
+    if denoise:
+        from diviseme.render.denoise import check_available
+
+        check_available(choice.variant)
+    settings = Settings(w, h, spp, args.seed, args.compression, args.camera, denoise,
+                        args.keep_raw)
+    preset = f" (--quality {args.quality})" if args.quality else ""
+    info(args, f"diviseme render: {spp} spp, " + ("denoised" if denoise else "not denoised")
+               + preset)
     result = render_frames(args.stage, args.output, frames, settings, choice, resume=args.resume,
                            quiet=args.quiet, log=lambda m: info(args, f"diviseme render: {m}"))
     steady = result.frame_seconds[1:] or result.frame_seconds

@@ -1,0 +1,229 @@
+"""Quality presets: pick and check them against a high-sample reference; equal-quality speed-up.
+
+Renders the sample shot's head (whatever ``sample_stages`` holds) at a rest frame, an open
+vowel and a bilabial: a reference at --reference-spp without denoising (another seed), then
+every candidate sample count raw and denoised, and scores each by face-region SSIM
+(``diviseme.render.quality.face_ssim``). For each preset with a target it prints the cheapest
+denoised and the cheapest raw setting that reach it at all three frames, checks the committed
+``render/quality.json``, then times, side by side at each --time-size, bare Mitsuba at the raw
+setting that reaches the review target against diviseme's review preset (pose, render,
+denoise, EXR), and the time to first frame of a fresh process with a cold and a warm
+Dr.Jit kernel cache. With --crop PNG it writes reference | raw | denoised of the mouth.
+
+Usage: python benchmarks/bench_quality.py [--width 240 --height 180] [--crop out.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+#: square counts: the renderer stratifies those (render/camera.py), at a fraction of the noise
+CANDIDATES = (1, 4, 16, 64, 144, 196, 256, 1024)
+OPEN_VOWELS = ("A:", "{", "a", "V", "aI", "aU", "O:", "Q")  # most open first
+BILABIALS = ("m", "p", "b")
+
+
+def sample_shot() -> Path:
+    shots = sorted((REPO / "sample_stages" / "shots").glob("*/shot.usda"))
+    named = [s for s in shots if s.parent.name == "all-visemes"]
+    if not (named or shots):
+        raise SystemExit("bench_quality: no sample shot; run 'make samples'")
+    return (named or shots)[0]
+
+
+def pick_frames(stage: Path) -> dict[str, int]:
+    """The rendered frame nearest the middle of the first open vowel and bilabial, and the
+    first frame (silence) as rest."""
+    from diviseme.render.review import read_speech
+    from diviseme.render.scene import open_stage
+
+    st = open_stage(stage)
+    speech = read_speech(str(stage), Fraction(st.GetFramesPerSecond() or 24))
+    out = {"rest": int(st.GetStartTimeCode())}
+    for label, wanted in (("open vowel", OPEN_VOWELS), ("bilabial", BILABIALS)):
+        found = [(wanted.index(sym), start, end, sym) for sym, start, end in speech.phones
+                 if sym in wanted]
+        if found:
+            _, start, end, sym = min(found)
+            out[f"{label} /{sym}/"] = int(round(speech.start_frame
+                                                + (start + end) / 2 * float(speech.fps)))
+    return out
+
+
+def _first_frame_seconds(stage: Path, w: int, h: int, spp: int, home: str) -> float:
+    code = ("import sys, time; t = time.perf_counter()\n"
+            "from diviseme.render.frames import FrameRenderer, Settings\n"
+            "from diviseme.render.variants import Choice\n"
+            "r = FrameRenderer(sys.argv[1], Settings(int(sys.argv[2]), int(sys.argv[3]), "
+            "int(sys.argv[4]), denoise=True), Choice('llvm_ad_rgb', 'bench'))\n"
+            "r.render(r.shot.start); print(time.perf_counter() - t)\n")
+    env = dict(os.environ, HOME=home)  # Dr.Jit keeps its kernel cache in ~/.drjit
+    out = subprocess.run([sys.executable, "-c", code, str(stage), str(w), str(h), str(spp)],
+                         capture_output=True, text=True, env=env, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def _crop(ref, raw, clean, target: Path) -> None:
+    """Reference | raw | denoised, the lower middle of the head, enlarged 2x, as a PNG."""
+    import OpenImageIO as oiio
+
+    from diviseme.render.quality import display_rgb, face_region
+
+    rows, cols = np.nonzero(face_region(ref))
+    r0, r1 = rows.min(), rows.max()
+    c0, c1 = cols.min(), cols.max()
+    top, bottom = r0 + int(0.5 * (r1 - r0)), r0 + int(0.9 * (r1 - r0))
+    left, right = c0 + int(0.2 * (c1 - c0)), c0 + int(0.8 * (c1 - c0))
+    tiles = []
+    for img in (ref, raw, clean):
+        tile = display_rgb(img)[top:bottom, left:right]
+        tiles.append(np.repeat(np.repeat(tile, 2, 0), 2, 1))
+    gap = np.ones((tiles[0].shape[0], 4, 3))
+    strip = np.concatenate([tiles[0], gap, tiles[1], gap, tiles[2]], axis=1)
+    buf = oiio.ImageBuf(oiio.ImageSpec(strip.shape[1], strip.shape[0], 3, oiio.FLOAT))
+    buf.set_pixels(oiio.ROI(), np.ascontiguousarray(strip, np.float32))
+    from diviseme.atomic import atomic_path
+
+    with atomic_path(target) as tmp:
+        buf.write(str(tmp), oiio.UINT8)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--width", type=int, default=240)
+    p.add_argument("--height", type=int, default=180)
+    p.add_argument("--reference-spp", type=int, default=4096)
+    p.add_argument("--candidates", default=",".join(map(str, CANDIDATES)))
+    p.add_argument("--time-size", action="append", default=None,
+                   help="WxH for the side-by-side timing (240x180 and 640x480)")
+    p.add_argument("--time-frames", type=int, default=3, help="timed frames a size (median)")
+    p.add_argument("--crop", default=None, help="write reference | raw | denoised here")
+    args = p.parse_args(argv)
+    sizes = args.time_size or ["240x180", "640x480"]
+
+    from diviseme.render.denoise import OidnDenoiser, denoise_layers
+    from diviseme.render.frames import FrameRenderer, Settings
+    from diviseme.render.quality import face_ssim, presets
+    from diviseme.render.variants import choose
+
+    choice = choose("llvm_ad_rgb")
+    stage = sample_shot()
+    frames = pick_frames(stage)
+    w, h = args.width, args.height
+    out: dict = {"stage": str(stage.relative_to(REPO)), "size": f"{w}x{h}",
+                 "reference_spp": args.reference_spp, "frames": dict(frames)}
+    print(f"stage {out['stage']}, {w}x{h}, frames {frames}")
+    t = time.perf_counter()
+    ref_r = FrameRenderer(stage, Settings(w, h, args.reference_spp, seed=1), choice)
+    refs = {k: ref_r.render(f)[0]["RGBA"] for k, f in frames.items()}
+    out["reference_seconds"] = round(time.perf_counter() - t, 1)
+    del ref_r
+    denoiser = OidnDenoiser()
+    scores: dict[str, dict[int, float]] = {"raw": {}, "denoised": {}}
+    keep = {}
+    committed = presets()
+    candidates = {int(s) for s in args.candidates.split(",")}
+    for spp in sorted(candidates | {p.spp for p in committed.values()}):
+        r = FrameRenderer(stage, Settings(w, h, spp), choice)
+        raw_s, den_s = [], []
+        for k, f in frames.items():
+            layers, _ = r.render(f)
+            clean = denoise_layers(layers, denoiser, keep_raw=False)["RGBA"]
+            raw_s.append(face_ssim(layers["RGBA"], refs[k]))
+            den_s.append(face_ssim(clean, refs[k]))
+            keep[(spp, k)] = (layers["RGBA"], clean)
+        scores["raw"][spp], scores["denoised"][spp] = min(raw_s), min(den_s)
+        print(f"spp {spp:4d}: worst-frame face SSIM raw {min(raw_s):.4f}, "
+              f"denoised {min(den_s):.4f}")
+    out["ssim"] = {kind: {str(s): round(v, 4) for s, v in d.items()} for kind, d in scores.items()}
+
+    def cheapest(kind: str, target: float) -> int | None:
+        ok = [s for s, v in sorted(scores[kind].items()) if v >= target]
+        return ok[0] if ok else None
+
+    out["presets"], checks = {}, []
+    for name, preset in committed.items():
+        entry: dict = {"spp": preset.spp, "denoise": preset.denoise}
+        if preset.min_ssim is not None:
+            entry["min_ssim"] = preset.min_ssim
+            entry["cheapest_denoised_spp"] = cheapest("denoised", preset.min_ssim)
+            entry["cheapest_raw_spp"] = cheapest("raw", preset.min_ssim)
+            have = scores["denoised" if preset.denoise else "raw"].get(preset.spp)
+            entry["measured_ssim"] = None if have is None else round(have, 4)
+            entry["meets"] = have is not None and have >= preset.min_ssim
+            checks.append(entry["meets"])
+        out["presets"][name] = entry
+        print(f"preset {name}: {entry}")
+    out["presets_ok"] = all(checks)
+
+    review = committed["review"]
+    raw_spp = cheapest("raw", review.min_ssim) or max(scores["raw"])
+    out["review_raw_equal_quality_spp"] = raw_spp
+    if args.crop:
+        k = next(k for k in frames if k.startswith("open vowel"))
+        raw_img = keep[(review.spp, k)][0]
+        _crop(refs[k], raw_img, keep[(review.spp, k)][1], Path(args.crop))
+        print(f"crop written to {args.crop}")
+
+    import mitsuba as mi
+
+    from diviseme.render import exr
+    from diviseme.render.overlap import FrameWriter
+
+    out["timing"] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for size in sizes:
+            tw, th = (int(v) for v in size.split("x"))
+            ours = FrameRenderer(stage, Settings(tw, th, review.spp, denoise=review.denoise), choice)
+            bare = FrameRenderer(stage, Settings(tw, th, raw_spp), choice)
+            first = int(ours.shot.start)
+            ours.render(first)
+            mi.render(bare.shot.scene, seed=0, spp=raw_spp)
+            t_ours, t_bare = [], []
+            with FrameWriter() as writer:
+                for i in range(args.time_frames):  # alternate, so both see the same load
+                    f = first + 1 + i
+                    t = time.perf_counter()
+                    layers, stats = ours.render(f)
+                    meta = ours.metadata(f, stats, 0.0)
+                    writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
+                        exr.frame_path(tmp, "q", f), layers, meta), lambda path: None)
+                    t_ours.append(time.perf_counter() - t)
+                    t = time.perf_counter()
+                    np.array(mi.render(bare.shot.scene, seed=0, spp=raw_spp))
+                    t_bare.append(time.perf_counter() - t)
+                t = time.perf_counter()
+            t_ours[-1] += time.perf_counter() - t  # the last write's wait
+            o, b = float(np.median(t_ours)), float(np.median(t_bare))
+            out["timing"][size] = {"review_s_per_frame": round(o, 3),
+                                   f"bare_{raw_spp}spp_s_per_frame": round(b, 3),
+                                   "speedup": round(b / o, 2)}
+            print(f"{size}: review preset {o:.3f} s/frame, bare Mitsuba at {raw_spp} spp "
+                  f"{b:.3f} s/frame: {b / o:.2f}x")
+            del ours, bare
+        home = Path(tmp) / "home"
+        home.mkdir()
+        cold = _first_frame_seconds(stage, 640, 480, review.spp, str(home))
+        warm = _first_frame_seconds(stage, 640, 480, review.spp, str(home))
+        out["first_frame_s"] = {"cold_kernel_cache": round(cold, 2),
+                                "warm_kernel_cache": round(warm, 2)}
+        print(f"time to first frame, fresh process, 640x480 review preset: cold kernel cache "
+              f"{cold:.2f} s, warm {warm:.2f} s")
+    for key, value in out.items():
+        print(f"{key}: {value}")
+    return out
+
+
+if __name__ == "__main__":
+    figures = main()
+    sys.exit(0 if figures["presets_ok"] else 1)

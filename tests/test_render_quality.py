@@ -1,0 +1,79 @@
+"""Quality presets: the data file, the documented table, the command's flags, the measure."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diviseme.console.render import sample_settings
+from diviseme.errors import DatabaseError, InputError
+from diviseme.render.quality import PRESETS_PATH, face_ssim, presets, resolve, ssim_map
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "render-review.md"
+
+
+def test_presets_resolve_to_the_settings_the_guide_documents():
+    rows = re.findall(r"^\| `(\w+)` \| (\d+) \| (on|off) \|", DOC.read_text(encoding="utf-8"),
+                      re.MULTILINE)
+    documented = {name: (int(spp), flag == "on") for name, spp, flag in rows}
+    assert set(documented) == {"draft", "review", "final"}
+    for name, (spp, denoise) in documented.items():
+        preset = resolve(name)
+        assert (preset.spp, preset.denoise) == (spp, denoise), name
+    assert resolve("review").min_ssim == 0.98 and resolve("final").min_ssim == 0.995
+    assert resolve("draft").spp < resolve("review").spp < resolve("final").spp
+
+
+def test_the_flags_given_override_the_preset_and_no_preset_keeps_the_old_default():
+    review = resolve("review")
+    assert sample_settings("review", None, None) == (review.spp, review.denoise)
+    assert sample_settings("review", 8, None) == (8, review.denoise)
+    assert sample_settings("review", None, False) == (review.spp, False)
+    assert sample_settings(None, None, None) == (64, False)
+    assert sample_settings(None, 16, True) == (16, True)
+
+
+def test_an_unknown_preset_names_the_valid_ones():
+    with pytest.raises(InputError, match="choose one of draft, review, final"):
+        resolve("cinema")
+
+
+@pytest.mark.parametrize("entry, message", [
+    ({"spp": "16", "denoise": True}, "spp must be an integer"),
+    ({"spp": 16, "denoise": "yes"}, "denoise must be true or false"),
+    ({"spp": 16, "denoise": True, "min_ssim": 2}, "min_ssim must be a number"),
+])
+def test_a_broken_preset_file_is_refused_naming_the_preset(tmp_path, entry, message):
+    data = json.loads(PRESETS_PATH.read_text(encoding="utf-8"))
+    data["presets"]["review"] = entry
+    path = tmp_path / "quality.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(DatabaseError, match=message) as info:
+        presets(path)
+    assert "presets.review" in str(info.value)
+
+
+def test_ssim_is_one_for_the_same_image_and_falls_as_noise_grows():
+    rng = np.random.default_rng(7)
+    y, x = np.mgrid[0:48, 0:64]
+    img = np.zeros((48, 64, 4))
+    img[..., :3] = (0.3 + 0.2 * np.sin(x / 5.0) * np.cos(y / 7.0))[..., None]
+    img[..., 3] = 1.0
+    assert face_ssim(img, img) == pytest.approx(1.0, abs=1e-9)
+    scores = []
+    for sigma in (0.005, 0.02, 0.08):
+        noisy = img.copy()
+        noisy[..., :3] += rng.normal(0, sigma, img[..., :3].shape)
+        scores.append(face_ssim(noisy, img))
+    assert 1.0 > scores[0] > scores[1] > scores[2] > 0.0
+    assert ssim_map(img[..., 0], img[..., 0]).shape == (48, 64)
+
+
+def test_when_the_reference_shows_no_head_the_measure_says_so():
+    empty = np.zeros((8, 8, 4))
+    with pytest.raises(InputError, match="no head"):
+        face_ssim(empty, empty)
