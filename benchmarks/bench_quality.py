@@ -5,7 +5,7 @@ vowel and a bilabial: a reference at --reference-spp without denoising (another 
 every candidate sample count raw and denoised, and scores each by face-region SSIM
 (``diviseme.render.quality.face_ssim``). For each preset with a target it prints the cheapest
 denoised and the cheapest raw setting that reach it at all three frames, checks the committed
-``render/quality.json``, then times, side by side at each --time-size, bare Mitsuba at the raw
+``render/quality.json`` (an error when a preset misses its target), then times, side by side at each --time-size, bare Mitsuba at the raw
 setting that reaches the review target against diviseme's review preset (pose, render,
 denoise, EXR), and the time to first frame of a fresh process with a cold and a warm
 Dr.Jit kernel cache. With --crop PNG it writes reference | raw | denoised of the mouth.
@@ -60,14 +60,14 @@ def pick_frames(stage: Path) -> dict[str, int]:
     return out
 
 
-def _first_frame_seconds(stage: Path, w: int, h: int, spp: int, home: str) -> float:
+def _first_frame_seconds(stage: Path, w: int, h: int, spp: int, cache: str) -> float:
     code = ("import sys, time; t = time.perf_counter()\n"
             "from diviseme.render.frames import FrameRenderer, Settings\n"
             "from diviseme.render.variants import Choice\n"
             "r = FrameRenderer(sys.argv[1], Settings(int(sys.argv[2]), int(sys.argv[3]), "
             "int(sys.argv[4]), denoise=True), Choice('llvm_ad_rgb', 'bench'))\n"
             "r.render(r.shot.start); print(time.perf_counter() - t)\n")
-    env = dict(os.environ, HOME=home)  # Dr.Jit keeps its kernel cache in ~/.drjit
+    env = dict(os.environ, DRJIT_CACHE_DIR=cache)  # Dr.Jit's on-disk kernel cache
     out = subprocess.run([sys.executable, "-c", code, str(stage), str(w), str(h), str(spp)],
                          capture_output=True, text=True, env=env, check=True)
     return float(out.stdout.strip().splitlines()[-1])
@@ -211,19 +211,22 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"{size}: review preset {o:.3f} s/frame, bare Mitsuba at {raw_spp} spp "
                   f"{b:.3f} s/frame: {b / o:.2f}x")
             del ours, bare
-        home = Path(tmp) / "home"
-        home.mkdir()
-        cold = _first_frame_seconds(stage, 640, 480, review.spp, str(home))
-        warm = _first_frame_seconds(stage, 640, 480, review.spp, str(home))
+        cache = Path(tmp) / "drjit-cache"
+        cache.mkdir()
+        cold = _first_frame_seconds(stage, 640, 480, review.spp, str(cache))
+        warm = _first_frame_seconds(stage, 640, 480, review.spp, str(cache))
         out["first_frame_s"] = {"cold_kernel_cache": round(cold, 2),
                                 "warm_kernel_cache": round(warm, 2)}
         print(f"time to first frame, fresh process, 640x480 review preset: cold kernel cache "
               f"{cold:.2f} s, warm {warm:.2f} s")
     for key, value in out.items():
         print(f"{key}: {value}")
+    missed = [f"{name} (SSIM {e['measured_ssim']} < {e['min_ssim']})"
+              for name, e in out["presets"].items() if e.get("meets") is False]
+    if missed:  # make bench fails: a committed preset no longer reaches its target
+        raise RuntimeError(f"render/quality.json presets miss their targets: {', '.join(missed)}")
     return out
 
 
 if __name__ == "__main__":
-    figures = main()
-    sys.exit(0 if figures["presets_ok"] else 1)
+    main()

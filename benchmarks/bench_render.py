@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> dict:
             mi.render(shot.scene, seed=0, spp=spp)
             span = max(1, int(shot.end) - first_frame)
             bare, ours, denoiser, compiled = [], [], [], 0
-            block = max(1, args.frames // 2)
+            block = 2 if args.frames >= 4 else 1  # short blocks: load changes by the second
             for start in range(0, args.frames, block):
                 frames = [first_frame + 1 + (start + i) % span for i in range(block)]
                 t = time.perf_counter()

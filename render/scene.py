@@ -101,8 +101,10 @@ class ShotScene:
             "type": "aov", "aovs": AOVS, "image": {"type": "path", "max_depth": 6, "hide_emitters": True}}}
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         self._mi_meshes = {}
+        self._last: dict[str, np.ndarray] = {}  # points last sent to Mitsuba, by mesh key
         for item in self.items:
             pts, normals = self._posed(item, t0)
+            self._last[item.key] = pts
             lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
             props = mi.Properties()
             props["bsdf"] = mi.load_dict(materials.bsdf_for(stage.GetPrimAtPath(item.mesh.path)))
@@ -143,17 +145,28 @@ class ShotScene:
         return pts[idx].astype(np.float32), normals[idx].astype(np.float32)
 
     def pose(self, time: float, rest: bool = False) -> None:
-        """Move the animated meshes to ``time`` (or to their rest shape) in place."""
+        """Move the animated meshes to ``time`` (or to their rest shape) in place.
+
+        Only meshes whose points changed since the last pose are sent to Mitsuba, and when
+        none did (a held pose, a rest frame after a rest frame) the acceleration structure is
+        not rebuilt at all: at review sample counts that rebuild is most of a frame's overhead.
+        """
         tc = Usd.TimeCode(time)
+        changed = False
         for item in self.items:
             if not item.animated:
                 continue
             d = self.poser.deformers[item.mesh.path]
             weights = np.zeros(len(d.shapes.names)) if (rest and d.shapes) else None
             pts, normals = self._posed(item, tc, weights)
+            if np.array_equal(self._last.get(item.key), pts):
+                continue
+            self._last[item.key] = pts
             self.params[f"{item.key}.vertex_positions"] = self._float(pts.ravel())
             self.params[f"{item.key}.vertex_normals"] = self._float(normals.ravel())
-        self.params.update()
+            changed = True
+        if changed:
+            self.params.update()
 
     def weights(self, time: float) -> dict[str, float]:
         """The animation's blendshape weights at ``time``, by shape name."""

@@ -190,3 +190,18 @@ def test_scalar_render_matches_the_golden_within_sampling_noise(stages):
     ref = oiio.ImageBuf(str(GOLDEN / "ball.1002.exr")).get_pixels(oiio.FLOAT)
     result = _compare(opened["RGBA"], ref, fail=0.25)
     assert result.meanerror < 0.04 and result.nfail <= W * H // 20
+
+
+def test_a_held_pose_sends_nothing_to_mitsuba_and_a_new_one_does(stages, choice, monkeypatch):
+    r = FrameRenderer(stages["shot"], Settings(32, 24, 1), choice)
+    calls = []
+    update = r.shot.params.update
+    monkeypatch.setattr(r.shot.params, "update", lambda *a: calls.append(1) or update(*a))
+    r.shot.pose(1001)  # jaw weight 0: the rest shape the scene was built with
+    r.shot.pose(1004)  # 0 again
+    assert calls == []
+    r.shot.pose(1002)
+    assert calls == [1]
+    moved, _ = r.render(1002)
+    rest, _ = r.render(1004)
+    assert np.abs(moved["RGBA"] - rest["RGBA"]).max() > 0.05
