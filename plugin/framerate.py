@@ -46,12 +46,14 @@ def parse_fps(value: str | float | int | Fraction) -> Fraction:
 
 
 def format_fps(fps: Fraction) -> str:
-    """Write a rate the way editorial says it: 24, 25, 23.976, 29.97."""
+    """Write a rate the way editorial says it: 24, 25, 23.976, 29.97, 12.5; a rate no short
+    decimal holds exactly as its ratio, 50/3."""
     if fps.denominator == 1:
         return str(fps.numerator)
     if fps.denominator == 1001:
         return f"{float(fps):.3f}".rstrip("0").rstrip(".")
-    return f"{float(fps):g}"
+    decimal = f"{float(fps):g}"
+    return decimal if Fraction(decimal) == fps else f"{fps.numerator}/{fps.denominator}"
 
 
 def parse_frame_range(text: str) -> list[int]:

@@ -93,7 +93,7 @@ class FrameRenderer:
     """One shot's scene in one variant; ``render(frame)`` returns the layers and stats."""
 
     def __init__(self, stage_path, settings: Settings, choice: Choice,
-                 warn: Callable[[str], None] | None = None):
+                 warn: Callable[[str], None] | None = None, stage=None):
         activate(choice)
         import drjit as dr
 
@@ -107,7 +107,7 @@ class FrameRenderer:
             dr.kernel_history()  # start from an empty history
         t = time.perf_counter()
         self.shot = ShotScene(stage_path, settings.width, settings.height, settings.spp,
-                              settings.camera, warn)
+                              settings.camera, warn, stage=stage)
         self.build_seconds = time.perf_counter() - t
 
     def render(self, frame: float, rest: bool = False) -> tuple[dict, KernelStats]:
@@ -142,7 +142,7 @@ class FrameRenderer:
 
 @dataclass
 class Progress:
-    """A bar on a terminal, one plain line a frame elsewhere; nothing when quiet."""
+    """A bar on a terminal, one plain line a frame elsewhere; nothing when quiet or streamless."""
 
     total: int
     quiet: bool = False
@@ -153,7 +153,7 @@ class Progress:
     def step(self, frame: int, seconds: float, note: str = "") -> None:
         self.done += 1
         self.seconds.append(seconds)
-        if self.quiet:
+        if self.quiet or self.stream is None:
             return
         steady = self.seconds[1:] or self.seconds
         per = sum(steady) / len(steady)
@@ -184,13 +184,18 @@ class Result:
 
 def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, frames: list[int],
                   settings: Settings, choice: Choice, resume: bool = False, quiet: bool = False,
-                  log: Callable[[str], None] | None = None) -> Result:
-    """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``."""
+                  log: Callable[[str], None] | None = None, stage=None,
+                  progress_stream=sys.stderr) -> Result:
+    """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``.
+
+    ``stage`` is the stage already open (opened here when None); progress goes to
+    ``progress_stream`` (None: nowhere), status lines to ``log``.
+    """
     from .scene import open_stage, shot_name
 
     log = log or (lambda msg: None)
     stage_path = Path(stage_path)
-    stage = open_stage(stage_path)
+    stage = stage if stage is not None else open_stage(stage_path)
     check_frames(frames, stage.GetStartTimeCode(), stage.GetEndTimeCode(),
                  stage.HasAuthoredTimeCodeRange())
     out_dir = Path(out_dir)
@@ -208,11 +213,11 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
         log(f"resume: {len(skipped)} complete frame(s) kept, {len(todo)} to render")
     if not todo:
         return result
-    renderer = FrameRenderer(stage_path, settings, choice, warn=log)
+    renderer = FrameRenderer(stage_path, settings, choice, warn=log, stage=stage)
     result.build_seconds = renderer.build_seconds
     log(f"variant {choice.variant} ({choice.reason}); camera: {renderer.shot.view.source}; "
         f"lights: {renderer.shot.light_source}; scene built in {renderer.build_seconds:.2f} s")
-    progress = Progress(len(todo), quiet)
+    progress = Progress(len(todo), quiet, progress_stream)
     for f in todo:
         t = time.perf_counter()
         layers, stats = renderer.render(f)

@@ -14,9 +14,9 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from diviseme.errors import RenderError, StageError
-from diviseme.framerate import parse_fps
 from diviseme.measure.skinning import SkelPoser, smooth_normals
 from diviseme.usd.open_stage import open_stage as open_usd
+from diviseme.usd.schema import stage_frame_rate
 
 from .camera import View, find_camera, framing_view, sensor_dict, usd_view
 from .geometry import RenderMesh, read_mesh, renderable_meshes
@@ -69,14 +69,15 @@ class ShotScene:
     """Reads the stage, builds the Mitsuba scene once, and poses it per time code."""
 
     def __init__(self, stage_path: str | os.PathLike, width: int, height: int, spp: int,
-                 camera: str | None = None, warn: Callable[[str], None] | None = None):
+                 camera: str | None = None, warn: Callable[[str], None] | None = None,
+                 stage: Usd.Stage | None = None):
         import mitsuba as mi
 
         self.warn = warn or (lambda msg: warnings.warn(msg, stacklevel=2))
         self.path = Path(stage_path).resolve()
-        self.stage = open_stage(self.path)
+        self.stage = stage if stage is not None else open_stage(self.path)
         stage = self.stage
-        self.fps = parse_fps(stage.GetFramesPerSecond() or stage.GetTimeCodesPerSecond() or 24)
+        self.fps = stage_frame_rate(stage)  # exact, from the speech data: no text round trip
         self.tcps = Fraction(stage.GetTimeCodesPerSecond() or 24).limit_denominator(1001)
         self.start, self.end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
         t0 = Usd.TimeCode(self.start) if stage.HasAuthoredTimeCodeRange() else Usd.TimeCode(0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,19 +37,42 @@ COLUMNS = {
     "alphabet": "choice",
     "unknown": "choice",
     "tier": "text",
+    # every other setting of diviseme.pipeline.ShotSettings under its flat name, so a row
+    # can set what a command line can
+    "rate": "int",
+    "audio_rate": "text",
+    "bits": "choice",
+    "min_confidence": "float",
+    "skel_root": "text",
+    "camera": "bool",
+    "motion": "bool",
+    "emotion_marks": "path",
+    "blinks": "bool",
+    "brows": "bool",
+    "head_motion": "bool",
+    "expressiveness": "float",
+    "seed": "int",
+    "emotion_set": "path",
+    "motion_parameters": "path",
 }
 CHOICES = {
     "method": METHODS,
     "alphabet": ("auto", *ALPHABETS),
     "format": tuple(FORMATS),
     "unknown": ("error", "rest"),
+    "bits": ("16", "24"),
 }
+#: manifest columns that name the row's input, not a ShotSettings field of the same name
+SOURCE_COLUMNS = {"voice": "voice", "format": "format", "alphabet": "alphabet", "tier": "tier",
+                  "unknown": "unknown", "rate": "rate", "audio_rate": "audio_rate",
+                  "bits": "bits", "min_confidence": "min_confidence"}
 #: settings a row may leave out: taken from the manifest's defaults, then from these
 BUILTIN_DEFAULTS = {"method": "diviseme", "fps": "24", "start_frame": "1001",
                     "alphabet": "auto", "unknown": "error"}
 INPUT_COLUMNS = ("text", "audio", "phonemes")
 ONLY_FOR = {"voice": "text", "transcript": "audio", "format": "phonemes",
-            "alphabet": "phonemes", "tier": "phonemes"}
+            "alphabet": "phonemes", "tier": "phonemes", "rate": "text", "audio_rate": "text",
+            "bits": "text", "min_confidence": "audio"}
 #: names written in OUTDIR beside the row folders
 RESERVED_IDS = {"report.json"}
 ID_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}")
@@ -76,6 +100,30 @@ class Row:
     @property
     def start_frame(self) -> int:
         return int(self.values["start_frame"])
+
+    def settings(self):
+        """The row as diviseme.pipeline.ShotSettings: every column onto its field, paths resolved.
+
+        A spoken row's WAV keeps eSpeak NG's own rate unless ``audio_rate`` says otherwise.
+        """
+        from ..pipeline import ShotSettings, Source
+        from ..pipeline.settings import build_section
+
+        v = {k: (str(self.paths[k]) if k in self.paths else value)
+             for k, value in self.values.items()}
+        source = {name: v[column] for column, name in SOURCE_COLUMNS.items() if column in v}
+        if self.kind == "text":
+            source = {"audio_rate": "native", **source, "kind": "text", "text": v["text"]}
+        elif self.kind == "audio":
+            source.update(kind="audio", path=v["audio"],
+                          text=self.paths["transcript"].read_text(encoding="utf-8"))
+        else:
+            source.update(kind="phonemes", path=v["phonemes"])
+        flat = {k: value for k, value in v.items()
+                if k not in SOURCE_COLUMNS and k not in ("id", "text", "transcript", "phonemes")
+                and not (k == "audio" and self.kind == "audio")}
+        flat["source"] = build_section(Source, source, self.where)
+        return ShotSettings.from_flat(flat, self.where)
 
 
 @dataclass(frozen=True)
@@ -281,6 +329,10 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
             problems.append(f"{where}: {column} {value!r} is not one of {', '.join(CHOICES[column])}")
         elif kind_of == "int" and not re.fullmatch(r"[+-]?\d{1,9}", value):
             problems.append(f"{where}: {column} {value!r} is not a whole number")
+        elif kind_of == "float" and not _is_number(value):
+            problems.append(f"{where}: {column} {value!r} is not a number")
+        elif kind_of == "bool" and value.lower() not in BOOLEANS:
+            problems.append(f"{where}: {column} {value!r} is not one of {', '.join(BOOLEANS)}")
         elif kind_of == "fps":
             try:
                 parse_fps(value)
@@ -300,7 +352,26 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
             problems.append(f"{where}: text is longer than 10000 characters")
     if len(problems) > before:
         return None
-    return Row(number, where, row_id, kind, merged, paths)
+    row = Row(number, where, row_id, kind, merged, paths)
+    try:
+        row.settings()  # the settings as a whole: what no single column shows
+    except DivisemeError as exc:
+        problems.append(f"{where}: {exc.message}")
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        problems.append(f"{where}: cannot read the transcript ({exc.__class__.__name__})")
+        return None
+    return row
+
+
+BOOLEANS = ("true", "false", "yes", "no", "on", "off", "1", "0")
+
+
+def _is_number(value: str) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except ValueError:
+        return False
 
 
 def _is_bundled_mapping(value: str) -> bool:

@@ -44,6 +44,13 @@ class Options:
             out += ["--spp", str(self.spp)]
         return out
 
+    def render_settings(self):
+        """The pipeline.RenderSettings these options give (the renderer's defaults otherwise)."""
+        from ..pipeline import RenderSettings, parse_resolution
+
+        size = parse_resolution(self.resolution) if self.resolution else (640, 480)
+        return RenderSettings(*size, spp=self.spp or RenderSettings.spp)
+
 
 def file_digest(path: Path) -> str:
     h = hashlib.sha256()
@@ -141,11 +148,8 @@ def _generate(row: Row, outdir: Path, final: Path, options: Options, gen_hash: s
     staging = outdir / f".{row.id}+tmp{secrets.token_hex(4)}"
     staging.mkdir(parents=True)
     try:
-        utterance, audio = stages.utterance_for(row, staging)
-        tracks = stages.tracks_for(row, utterance)
         shot = staging / SHOT
-        stages.write_shot(row, tracks, shot, staging / LAYER, audio,
-                          utterance.text or row.get("text", ""))
+        tracks = stages.make_shot(row, staging, shot, staging / LAYER).tracks
         if options.validate:
             stages.validate_shot(shot)
         record = {"schema": RECORD_SCHEMA, "id": row.id, "hash": gen_hash, "version": __version__,
@@ -166,7 +170,7 @@ def _render(final: Path, options: Options, record: dict, wanted: str) -> dict:
     try:
         first, last = record["frames"]
         stages.render_shot(final / SHOT, renders, options.frames or f"{first}-{last}",
-                           options.render_args())
+                           options.render_settings())
         stages.review_movie(renders, review)
         for part, name in ((renders, RENDERS), (review, REVIEW)):
             _publish(part, final / name, final / f".{name}+old{token}")
@@ -219,18 +223,9 @@ def _clear_leftovers(outdir: Path, row_id: str) -> None:
 
 def frame_range(row: Row) -> tuple[int, int]:
     """First and last frame of the row's shot, without writing anything (for farm templates)."""
-    scratch = None
-    if row.kind == "text":
-        import tempfile
+    from ..pipeline import frame_range as shot_frames
 
-        scratch = Path(tempfile.mkdtemp(prefix="diviseme-frames-"))
-    try:
-        utterance, _ = stages.utterance_for(row, scratch, keep_audio=False)
-        tracks = stages.tracks_for(row, utterance)
-    finally:
-        if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
-    return tracks.start_frame, tracks.end_frame
+    return shot_frames(row.settings(), where=row.where)
 
 
 __all__ = ["Options", "build_row", "frame_range", "generate_hash", "why_stale"]

@@ -1,15 +1,13 @@
-"""The pipeline steps a batch row runs, each a call into the module that owns it."""
+"""The pipeline steps a batch row runs, each a call into diviseme.pipeline."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
-from ..errors import DivisemeError, InputError, RenderError, StageError
-from ..generator import generate
+from ..errors import StageError
 from .manifest import Row
 
 
@@ -20,73 +18,8 @@ def warm_up() -> None:
     from ..database import default_database
 
     default_database()
-    from .. import readers  # noqa: F401
+    from .. import pipeline, readers  # noqa: F401
     from ..usd import shot  # noqa: F401
-
-
-def utterance_for(row: Row, folder: Path | None, keep_audio: bool = True):
-    """The row's timed phonemes and the audio file for its shot (placed in ``folder``)."""
-    unknown = row.get("unknown", "error")
-    if row.kind == "phonemes":
-        utterance = read_phonemes(row.paths["phonemes"], row)
-        audio = row.paths.get("audio")
-    elif row.kind == "text":
-        from ..speech.synthesis import speak
-
-        speech = speak(row.get("text"), voice=row.get("voice", "en"), unknown=unknown,
-                       source=row.where)
-        utterance, audio = speech.utterance, None
-        if keep_audio and folder is not None:
-            from ..speech.audio import write_wav
-
-            audio = write_wav(folder / "audio.wav", speech.audio.samples, speech.audio.rate)
-        return utterance, audio
-    else:
-        utterance = align(row)
-        audio = row.paths["audio"]
-    if audio is not None and keep_audio and folder is not None:
-        # The shot carries its own copy so a row folder can be published as it stands.
-        copy = folder / f"audio{audio.suffix.lower()}"
-        shutil.copyfile(audio, copy)
-        audio = copy
-    return utterance, audio
-
-
-def read_phonemes(path: Path, row: Row):
-    from ..readers import read_utterance
-
-    return read_utterance(path, format=row.get("format"), alphabet=row.get("alphabet", "auto"),
-                          tier=row.get("tier"), unknown=row.get("unknown", "error"))
-
-
-def align(row: Row):
-    from ..speech.alignment import align as aligner
-    from ..speech.audio import read_audio
-
-    transcript = row.paths["transcript"].read_text(encoding="utf-8")
-    found = aligner(read_audio(row.paths["audio"]), transcript,
-                    unknown=row.get("unknown", "error"), source=row.where)
-    return found.utterance
-
-
-def tracks_for(row: Row, utterance):
-    database = None
-    if "database" in row.paths:
-        from ..database import load_database
-
-        database = load_database(row.paths["database"])
-    tracks = generate(utterance, method=row.get("method", "diviseme"), fps=row.fps,
-                      start_frame=row.start_frame, database=database)
-    # The living head, as `diviseme generate` adds it by default; the row may set an emotion.
-    from ..motion.combine import animate
-    from ..motion.emotion import default_emotion_set, parse_emotion
-
-    emotion = row.get("emotion")
-    try:
-        parsed = parse_emotion(emotion, default_emotion_set()) if emotion else None
-    except DivisemeError as exc:
-        raise InputError(exc.message, row.where) from None
-    return animate(tracks, emotion=parsed)
 
 
 #: head layers a worker keeps loaded: path -> (layer, (mtime_ns, size))
@@ -115,15 +48,23 @@ def hold_head(path: Path) -> None:
         _HELD[key] = (layer, stamp)
 
 
-def write_shot(row: Row, tracks, shot: Path, layer: Path, audio: Path | None, text: str) -> None:
+def make_shot(row: Row, folder: Path, shot: Path, layer: Path):
+    """The row's shot and layer (and audio) in ``folder``: a pipeline.ShotResult.
+
+    The shot carries its own copy of the row's audio (or its spoken WAV), so a row folder
+    can be published as it stands.
+    """
+    from ..pipeline import make_shot as pipeline_shot
     from ..usd.shot import default_head
-    from ..usd.shot import write_shot as writer
 
-    hold_head(row.paths.get("head") or default_head())
-
-    kwargs = {"head": row.paths.get("head"), "layer": layer, "audio": audio, "text": text,
-              "mapping": row.paths.get("mapping") or row.get("mapping")}
-    writer(tracks, shot, **kwargs)
+    settings = row.settings()
+    hold_head(Path(settings.head) if settings.head else default_head())
+    recording = settings.audio or (settings.source.path if row.kind == "audio" else None)
+    if recording is not None:
+        copy = folder / f"audio{Path(recording).suffix.lower()}"
+        shutil.copyfile(recording, copy)
+        settings = replace(settings, audio=str(copy))
+    return pipeline_shot(settings, shot, layer=layer, wav=folder / "audio.wav", where=row.where)
 
 
 def validate_shot(shot: Path) -> None:
@@ -136,23 +77,15 @@ def validate_shot(shot: Path) -> None:
         raise StageError(f"validation: {errors[0].line()}{more}", str(shot))
 
 
-def _command(argv: list[str], error) -> None:
-    """Run a diviseme command in this process (heavy imports stay loaded), keeping its message."""
-    from ..console import main as cli
+def render_shot(shot: Path, out: Path, frames: str, settings) -> None:
+    """EXR frames of the shot (pipeline.render, in this process: heavy imports stay loaded)."""
+    from ..pipeline import render
 
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):
-        code = cli(argv)
-    if code != 0:
-        lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
-        raise error(lines[-1] if lines else f"diviseme {argv[0]} exited with {code}")
-
-
-def render_shot(shot: Path, out: Path, frames: str, extra: list[str]) -> None:
-    _command(["render", str(shot), "-o", str(out), "--frames", frames, "--quiet", *extra],
-             RenderError)
+    render(shot, out, frames, settings)
 
 
 def review_movie(renders: Path, out: Path) -> None:
-    _command(["preview", str(renders), "-o", str(out), "--quiet"], RenderError)
+    """Proxies, contact sheet and movie of the rendered frames."""
+    from ..pipeline import preview
 
+    preview(renders, out)

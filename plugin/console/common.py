@@ -43,6 +43,11 @@ def info(args: argparse.Namespace, message: str) -> None:
         print(message, file=sys.stderr)
 
 
+def logger(args: argparse.Namespace):
+    """The log callback a command gives the library: info lines on stderr unless --quiet."""
+    return lambda message: info(args, message)
+
+
 def add_generator_options(p: argparse.ArgumentParser) -> None:
     """Options shared by every command that runs the generator (tracks, generate, say, sync)."""
     g = p.add_argument_group("generator")
@@ -55,19 +60,6 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
                    help="di-viseme database: a JSON data file or a USD file with a DivisemeDatabase prim")
     g.add_argument("--unknown", choices=["error", "rest"], default="error",
                    help="unknown phoneme symbols fail (default) or become rest")
-
-
-def generator_kwargs(args: argparse.Namespace) -> dict:
-    """Keyword arguments for diviseme.generator.generate from the shared options."""
-    from ..database import load_database
-    from ..framerate import parse_fps
-
-    return {
-        "method": args.method,
-        "fps": parse_fps(args.fps),
-        "start_frame": args.start_frame,
-        "database": load_database(args.database) if args.database else None,
-    }
 
 
 def add_writer_options(p: argparse.ArgumentParser, *, output_required: bool = False) -> None:
@@ -121,9 +113,23 @@ def add_reader_options(p: argparse.ArgumentParser) -> None:
                    help="TextGrid tier holding the phones (default: phones/phone/segments/...)")
 
 
+def input_source(args: argparse.Namespace):
+    """The command's INPUT phoneme file as a pipeline Source, read as the reader options say."""
+    from ..pipeline import Source
+
+    return Source("phonemes", args.input, format=args.format, alphabet=args.alphabet,
+                  tier=args.tier, unknown=args.unknown)
+
+
+def settings_for_input(args: argparse.Namespace):
+    """The shot settings of a command that reads INPUT (tracks, generate)."""
+    from .shot_options import settings_from_args
+
+    return settings_from_args(args, input_source(args))
+
+
 def read_input(args: argparse.Namespace):
     """The command's INPUT as an Utterance, read as the reader options say."""
-    from ..readers import read_utterance
+    from ..pipeline import read_source
 
-    return read_utterance(args.input, format=args.format, alphabet=args.alphabet,
-                          tier=args.tier, unknown=args.unknown)
+    return read_source(settings_for_input(args)).utterance

@@ -25,11 +25,11 @@ from pathlib import Path
 from ..database import load_database
 from ..framerate import format_fps, parse_fps
 from ..generator import generate
-from ..motion.options import add_motion_options, motion_kwargs
 from ..phonemes import PAUSE
 from ..visemes import default_viseme_table
 from . import common
 from .common import info, parser, read_input, run
+from .shot_options import add_motion_options, living_head_from_args
 
 NAME = "compare"
 METHODS = (("diviseme", "di-viseme method (Breen, Bowers & Welsh)"),
@@ -104,7 +104,9 @@ def body(args) -> int:
     from ..plots import picture_format
 
     picture_format(args.output)  # a bad extension fails before any work
-    motion = motion_kwargs(args)  # and so does a living-head option without --motion
+    from ..pipeline import living_head_options
+
+    motion = living_head_options(living_head_from_args(args))  # a misused option fails first
     utterance = read_input(args)
     database = load_database(args.database) if args.database else None
     cm = None

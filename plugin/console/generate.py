@@ -16,8 +16,8 @@ when anything fails.
 
 from __future__ import annotations
 
-from ..motion.options import add_motion_options, apply_motion
 from . import common
+from .shot_options import add_motion_options
 
 EPILOG = """\
 examples:
@@ -43,15 +43,10 @@ def build_parser():
 
 
 def _body(args) -> int:
-    from ..generator import generate
-    from ..usd.shot import write_shot
+    from ..pipeline import make_shot
 
-    utterance = common.read_input(args)
-    tracks = generate(utterance, **common.generator_kwargs(args))
-    tracks = apply_motion(tracks, args)
-    paths = write_shot(tracks, args.output, head=args.head, layer=args.layer, audio=args.audio,
-                       text=args.text, mapping=args.mapping, camera=not args.no_camera,
-                       skel_root=args.skel_root)
+    made = make_shot(common.settings_for_input(args), args.output, layer=args.layer, log=common.logger(args))
+    paths = made.paths
     common.info(args, f"head: {paths.head} (AUs bound by {paths.mapping}, skeleton {paths.skeleton})")
     common.info(args, f"wrote {paths.anim} and {paths.shot}: frames {paths.start_frame}-"
                       f"{paths.end_frame} at {args.fps} fps")

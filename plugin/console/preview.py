@@ -28,16 +28,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def body(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    from ..pipeline import preview
 
-    from diviseme.errors import UsageError
-    from diviseme.render.review import make_review
-
-    if args.columns < 1:
-        raise UsageError(f"--columns must be 1 or more, not {args.columns}")
-    made = make_review(Path(args.frames), Path(args.output), fmt=args.format,
-                       movie=not args.no_movie, columns=args.columns,
-                       log=lambda m: info(args, f"diviseme preview: {m}"))
+    made = preview(args.frames, args.output, fmt=args.format, movie=not args.no_movie,
+                   columns=args.columns, log=lambda m: info(args, f"diviseme preview: {m}"))
     info(args, f"diviseme preview: {len(made.proxies)} proxies, contact sheet "
                f"{made.contact_sheet}" + (f", movie {made.movie}" if made.movie else ""))
     return 0

@@ -13,27 +13,12 @@ example: diviseme render shot.usda -o renders/ --frames 1001-1072 --resolution 6
 from __future__ import annotations
 
 import argparse
+import sys
 
-from ..errors import InputError
-from ..framerate import parse_frame_range
+from ..pipeline.render import check_size, parse_resolution
 from .common import info, parser, run
 
-
-def resolution(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"resolution {text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
-    if not (8 <= w <= 16384 and 8 <= h <= 16384):
-        raise InputError(f"resolution {text!r} must be between 8x8 and 16384x16384")
-    return w, h
-
-
-def check_size(resolution_text: str | None, spp: int | None) -> tuple[int, int] | None:
-    """Check --resolution and --spp before any work (render, batch, farm and demo share them)."""
-    if spp is not None and spp < 1:
-        raise InputError(f"--spp must be 1 or more, not {spp}")
-    return resolution(resolution_text) if resolution_text is not None else None
+__all__ = ["build_parser", "main", "check_size", "parse_resolution"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,23 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def body(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from diviseme.render.frames import Settings, render_frames
-    from diviseme.render.scene import open_stage
-    from diviseme.render.variants import choose
+    from ..pipeline import RenderSettings, preview, render
 
     w, h = check_size(args.resolution, args.spp)
-    if args.frames:
-        frames = parse_frame_range(args.frames)
-    else:
-        stage = open_stage(args.stage)
-        first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
-        frames = list(range(first, last + 1))
-    choice = choose(args.variant)
-    settings = Settings(w, h, args.spp, args.seed, args.compression, args.camera)
-    result = render_frames(args.stage, args.output, frames, settings, choice, resume=args.resume,
-                           quiet=args.quiet, log=lambda m: info(args, f"diviseme render: {m}"))
+    settings = RenderSettings(w, h, args.spp, args.seed, args.compression, args.camera,
+                              args.variant)
+    log = common_log(args)
+    result = render(args.stage, args.output, args.frames, settings, resume=args.resume, log=log,
+                    progress=None if args.quiet else sys.stderr)
     steady = result.frame_seconds[1:] or result.frame_seconds
     if result.written:
         k = result.kernels
@@ -87,12 +63,16 @@ def body(args: argparse.Namespace) -> int:
         info(args, f"diviseme render: {len(result.written)} frame(s) written to {args.output}, "
                    f"{sum(steady) / len(steady):.2f} s/frame{reuse}")
     if args.preview:
-        from diviseme.render.review import make_review
+        from pathlib import Path
 
-        made = make_review(Path(args.output), Path(args.output) / "review",
-                           log=lambda m: info(args, f"diviseme render: {m}"))
+        made = preview(args.output, Path(args.output) / "review", log=log)
         info(args, f"diviseme render: review material in {made.folder}")
     return 0
+
+
+def common_log(args: argparse.Namespace):
+    """Status lines prefixed with the command's name, silenced by --quiet."""
+    return lambda m: info(args, f"diviseme render: {m}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,41 +1,47 @@
 """Regenerate the committed sample shots under ROOT/shots from their committed inputs.
 
-Every folder ROOT/shots/NAME holding a sample.json ("schema": "diviseme.Sample.1") is
-one shot: sample.json names the input utterance beside it, the head (relative to the
-shot folder), the method, frame rate and start frame, and optionally a mapping, audio
-and text. The shot is written as NAME/shot.usda + NAME/shot.anim.usda, into ROOT or
-into --out (which must then hold the head at the same relative place, e.g. a link).
-The layers hold no timestamps or absolute paths, so regenerating an unchanged sample
-gives the same bytes; tests/test_samples_current.py checks that the committed ones are
-current. `make samples` runs `diviseme samples sample_stages`.
+Every folder ROOT/shots/NAME holding a sample.json ("schema": "diviseme.Sample.2") is
+one shot: sample.json holds a description and the shot's settings in the form of
+diviseme.pipeline.ShotSettings ("diviseme.ShotSettings.1": source, method, fps, head,
+mapping, living head ...), with paths relative to the shot folder. The shot is written as
+NAME/shot.usda + NAME/shot.anim.usda, into ROOT or into --out (which must then hold the
+head at the same relative place, e.g. a link). The layers hold no timestamps or absolute
+paths, so regenerating an unchanged sample gives the same bytes;
+tests/test_samples_current.py checks that the committed ones are current. `make samples`
+runs `diviseme samples sample_stages`.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..errors import InputError
+from ..pipeline import ShotSettings
 from . import common
 
 SCHEMA = "diviseme.Sample"
+VERSION = 2
 SHOT_FILE = "shot.usda"
 
 
 @dataclass(frozen=True)
 class Sample:
+    """One sample shot: its folder and its settings (paths relative to the folder)."""
+
     name: str
     folder: Path
-    input: Path
-    head: str  # relative to the shot folder
-    method: str = "diviseme"
-    fps: str = "24"
-    start_frame: int = 1001
-    mapping: str | None = None
-    audio: str | None = None
-    text: str = ""
-    motion: tuple[str, ...] = ()  # living-head options as on the command line
+    settings: ShotSettings
+    description: str = ""
+
+    @property
+    def input(self) -> Path:
+        return self.folder / self.settings.source.path
+
+    @property
+    def method(self) -> str:
+        return self.settings.method
 
 
 def load_sample(folder: Path) -> Sample:
@@ -48,65 +54,51 @@ def load_sample(folder: Path) -> Sample:
         data = load_json(where, SCHEMA)
     except DatabaseError as exc:
         raise InputError(exc.message, exc.where) from None
-    if not isinstance(data.get("input"), str) or not isinstance(data.get("head"), str):
-        raise InputError('needs "input" (the utterance file) and "head" (relative paths)',
-                         str(where))
-    known = {"schema", "description", "input", "head", "method", "fps", "start_frame",
-             "mapping", "audio", "text", "motion"}
-    extra = sorted(set(data) - known)
-    if extra:
-        raise InputError(f"unknown keys {extra}; known: {', '.join(sorted(known))}", str(where))
-    motion = data.get("motion", [])
-    if not isinstance(motion, list) or not all(isinstance(m, str) for m in motion):
-        raise InputError('"motion" must be a list of option strings, e.g. ["--emotion", '
-                         '"happy:0.5"] or ["--no-motion"]', str(where))
-    return Sample(folder.name, folder, folder / data["input"], data["head"],
-                  str(data.get("method", "diviseme")), str(data.get("fps", "24")),
-                  int(data.get("start_frame", 1001)), data.get("mapping"), data.get("audio"),
-                  str(data.get("text", "")), tuple(motion))
-
-
-def _motion_args(sample: Sample):
-    """Parse a sample's living-head options with the commands' own parser."""
-    import argparse
-
-    from ..motion.options import add_motion_options
-
-    p = argparse.ArgumentParser(prog=f"sample {sample.name}", exit_on_error=False)
-    add_motion_options(p)
-    try:
-        return p.parse_args(list(sample.motion))
-    except (argparse.ArgumentError, SystemExit):
-        raise InputError(f"bad motion options {list(sample.motion)}",
-                         str(sample.folder / "sample.json")) from None
+    if data["schema"] != f"{SCHEMA}.{VERSION}":
+        raise InputError(f"schema {data['schema']!r} is not supported; this version reads "
+                         f"{SCHEMA}.{VERSION}", str(where))
+    extra = sorted(set(data) - {"schema", "description", "settings"})
+    if extra or not isinstance(data.get("settings"), dict):
+        raise InputError(f'needs "settings" (a diviseme.ShotSettings object) and at most a '
+                         f'"description"; unknown keys: {extra}', str(where))
+    settings = ShotSettings.from_dict(data["settings"], str(where))
+    if settings.source.kind != "phonemes" or settings.head is None:
+        raise InputError("a sample's source is a phoneme file beside it and its head is "
+                         "given (relative paths)", str(where))
+    return Sample(folder.name, folder, settings, str(data.get("description", "")))
 
 
 def find_samples(root: Path) -> list[Sample]:
+    """Every sample under ``root/shots``, in name order."""
     shots = root / "shots"
     if not shots.is_dir():
         raise InputError("no shots/ folder here: give the sample_stages folder", str(root))
     return [load_sample(p.parent) for p in sorted(shots.glob("*/sample.json"))]
 
 
+def placed(sample: Sample, out_folder: Path) -> ShotSettings:
+    """The sample's settings with its paths made real: inputs in its folder, the head by
+    its relative place from ``out_folder``."""
+    s = sample.settings
+
+    def beside(path):
+        return str(sample.folder / path) if path else None
+
+    h = s.living_head
+    mapping = beside(s.mapping) if s.mapping and s.mapping.endswith(".json") else s.mapping
+    head = replace(h, emotion_marks=beside(h.emotion_marks), emotion_set=beside(h.emotion_set),
+                   motion_parameters=beside(h.motion_parameters))
+    return replace(s, source=replace(s.source, path=beside(s.source.path)),
+                   head=os.path.normpath(out_folder / s.head), audio=beside(s.audio),
+                   database=beside(s.database), mapping=mapping, living_head=head)
+
+
 def regenerate(sample: Sample, out_root: Path):
     """Write one sample's shot into ``out_root/shots/NAME``; returns its ShotPaths."""
-    from ..generator import generate
-    from ..readers import read_utterance
-    from ..usd.shot import write_shot
+    from ..pipeline import make_shot
 
     out_folder = out_root / "shots" / sample.name
-    head = Path(os.path.normpath(out_folder / sample.head))
-    utterance = read_utterance(sample.input)
-    tracks = generate(utterance, method=sample.method, fps=sample.fps,
-                      start_frame=sample.start_frame)
-    from ..motion.options import apply_motion
-
-    tracks = apply_motion(tracks, _motion_args(sample))
-    audio = sample.folder / sample.audio if sample.audio else None
-    mapping = sample.folder / sample.mapping if sample.mapping and sample.mapping.endswith(
-        ".json") else sample.mapping
-    return write_shot(tracks, out_folder / SHOT_FILE, head=head, audio=audio,
-                      text=sample.text, mapping=mapping)
+    return make_shot(placed(sample, out_folder), out_folder / SHOT_FILE).paths
 
 
 def build_parser():

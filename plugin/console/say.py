@@ -15,10 +15,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..atomic import provisional
 from ..errors import UsageError
-from ..motion.options import add_motion_options, apply_motion
 from . import common
+from .shot_options import add_motion_options, settings_from_args
 
 EPILOG = """\
 examples:
@@ -31,7 +30,7 @@ examples:
 
 def build_parser():
     p = common.parser("say", __doc__, EPILOG)
-    p.add_argument("text", nargs="?", metavar="TEXT", help="the line to speak")
+    p.add_argument("line", nargs="?", metavar="TEXT", help="the line to speak")
     p.add_argument("--text-file", metavar="FILE", help="read the line from a UTF-8 text file")
     p.add_argument("--voice", default="en",
                    help="eSpeak NG voice: a language code (en, en-us, en-gb-scotland), an "
@@ -50,18 +49,6 @@ def build_parser():
     return p
 
 
-def audio_rate(value: str, native: int) -> int:
-    if value.strip().lower() == "native":
-        return native
-    try:
-        rate = int(value)
-    except ValueError:
-        rate = 0
-    if not 8000 <= rate <= 192000:
-        raise UsageError(f"--audio-rate {value!r}: give a rate from 8000 to 192000 Hz or 'native'")
-    return rate
-
-
 def _list_voices() -> int:
     from ..speech import espeak
 
@@ -73,32 +60,21 @@ def _list_voices() -> int:
 def _body(args) -> int:
     if args.list_voices:
         return _list_voices()
-    from ..generator import generate
-    from ..speech.audio import write_wav
-    from ..speech.synthesis import speak
-    from ..usd.shot import write_shot
+    from ..pipeline import Source, make_shot
 
     if not args.output:
         raise UsageError("-o SHOT is required")
-    shot = Path(args.output)
-    wav = Path(args.wav) if args.wav else shot.with_suffix(".wav")
-    if wav.suffix.lower() != ".wav":
-        raise UsageError(f"--wav {wav}: the audio is written as WAV; the name must end in .wav")
-    text, source = common.read_text_arg(args.text, args.text_file)
-    speech = speak(text, voice=args.voice, rate=args.rate, unknown=args.unknown, source=source)
-    tracks = generate(speech.utterance, **common.generator_kwargs(args))
-    tracks = apply_motion(tracks, args)
-    rate = audio_rate(args.audio_rate, speech.audio.rate)
-    with provisional(wav):
-        write_wav(wav, speech.audio.resampled(rate).samples, rate, bits=args.bits)
-        paths = write_shot(tracks, shot, head=args.head, layer=args.layer, audio=wav,
-                           text=speech.utterance.text, mapping=args.mapping,
-                           camera=not args.no_camera, skel_root=args.skel_root)
-    u = speech.utterance
+    text, where = common.read_text_arg(args.line, args.text_file)
+    source = Source("text", where if args.text_file else None, text, unknown=args.unknown,
+                    voice=args.voice, rate=args.rate, audio_rate=args.audio_rate, bits=args.bits)
+    settings = settings_from_args(args, source)
+    made = make_shot(settings, Path(args.output), layer=args.layer, wav=args.wav,
+                     log=common.logger(args))
+    paths, u = made.paths, made.spoken.utterance
     common.info(args, f"spoke {len(u.words)} words, {sum(p.symbol != '_' for p in u.phones)} "
                       f"phonemes in {u.end:.2f} s (eSpeak NG voice {args.voice})")
-    common.info(args, f"wrote {wav} ({rate} Hz, {args.bits}-bit), {paths.anim} and {paths.shot}: "
-                      f"frames {paths.start_frame}-{paths.end_frame} at {args.fps} fps")
+    common.info(args, f"wrote {made.wav} ({made.wav_rate} Hz, {args.bits}-bit), {paths.anim} and "
+                      f"{paths.shot}: frames {paths.start_frame}-{paths.end_frame} at {args.fps} fps")
     return 0
 
 

@@ -16,10 +16,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..atomic import provisional
 from ..errors import UsageError
-from ..motion.options import add_motion_options, apply_motion
 from . import common
+from .shot_options import add_motion_options, settings_from_args
 
 EPILOG = """\
 examples:
@@ -31,7 +30,7 @@ examples:
 
 def build_parser():
     p = common.parser("sync", __doc__, EPILOG)
-    p.add_argument("audio", metavar="AUDIO", help="the recorded line (WAV; MP3/FLAC via ffmpeg)")
+    p.add_argument("recording", metavar="AUDIO", help="the recorded line (WAV; MP3/FLAC via ffmpeg)")
     p.add_argument("--transcript", default=None, metavar="TEXT", help="the words spoken")
     p.add_argument("--transcript-file", default=None, metavar="FILE",
                    help="read the words spoken from a UTF-8 text file")
@@ -46,45 +45,20 @@ def build_parser():
 
 
 def _body(args) -> int:
-    from ..generator import generate
-    from ..readers import write_textgrid
-    from ..speech import alignment
-    from ..speech.audio import read_audio
-    from ..usd.shot import write_shot
+    from ..pipeline import Source, make_shot
 
     if not args.output:
         raise UsageError("-o SHOT is required")
-    if args.min_confidence is not None:
-        if not 0.0 <= args.min_confidence <= 1.0:
-            raise UsageError(f"--min-confidence {args.min_confidence} must be between 0 and 1")
-    transcript, source = common.read_text_arg(args.transcript, args.transcript_file, "transcript")
-    audio = read_audio(args.audio)
-    floor = alignment.MIN_CONFIDENCE if args.min_confidence is None else args.min_confidence
-    result = alignment.align(audio, transcript, unknown=args.unknown, source=args.audio,
-                             min_confidence=floor)
-    for word, phones in result.added_words.items():
-        common.info(args, f"not in the dictionary: {word!r}, pronounced {' '.join(phones)} "
-                          "(from eSpeak NG)")
-    for warning in result.warnings:
-        common.info(args, f"warning: {warning}")
-    tracks = generate(result.utterance, **common.generator_kwargs(args))
-    tracks = apply_motion(tracks, args)
-    shot = Path(args.output)
-    grid = Path(args.save_alignment) if args.save_alignment else None
-    if grid is not None and grid.suffix.lower() != ".textgrid":
-        raise UsageError(f"--save-alignment {grid}: the file must end in .TextGrid")
-    if grid is None:
-        paths = write_shot(tracks, shot, head=args.head, layer=args.layer, audio=args.audio,
-                           text=transcript.strip(), mapping=args.mapping,
-                           camera=not args.no_camera, skel_root=args.skel_root)
-    else:
-        with provisional(grid):
-            write_textgrid(result.utterance, grid)
-            paths = write_shot(tracks, shot, head=args.head, layer=args.layer, audio=args.audio,
-                               text=transcript.strip(), mapping=args.mapping,
-                               camera=not args.no_camera, skel_root=args.skel_root)
-        common.info(args, f"wrote the alignment to {grid}")
-    common.info(args, f"aligned {len(result.words)} words over {audio.duration:.2f} s, "
+    transcript, _ = common.read_text_arg(args.transcript, args.transcript_file, "transcript")
+    source = Source("audio", args.recording, transcript, unknown=args.unknown,
+                    min_confidence=args.min_confidence)
+    settings = settings_from_args(args, source)
+    made = make_shot(settings, Path(args.output), layer=args.layer,
+                     alignment_file=args.save_alignment, log=common.logger(args))
+    paths, result = made.paths, made.spoken.alignment
+    if made.alignment_file is not None:
+        common.info(args, f"wrote the alignment to {made.alignment_file}")
+    common.info(args, f"aligned {len(result.words)} words over {made.spoken.audio.duration:.2f} s, "
                       f"confidence {result.confidence:.2f}")
     common.info(args, f"wrote {paths.anim} and {paths.shot}: frames {paths.start_frame}-"
                       f"{paths.end_frame} at {args.fps} fps")

@@ -20,8 +20,8 @@ import sys
 from pathlib import Path
 
 from ..errors import UsageError
-from ..motion.options import add_motion_options, motion_kwargs
 from . import common
+from .shot_options import add_motion_options, living_head_from_args
 
 EPILOG = """\
 examples:
@@ -70,17 +70,14 @@ def _output_kind(args) -> str:
 
 def _body(args) -> int:
     from ..atomic import write_text
-    from ..generator import generate
+    from ..pipeline import make_tracks, read_source
 
     kind = _output_kind(args)
-    motion = motion_kwargs(args)  # before any work: an option misused fails first
-    utterance = common.read_input(args)
+    living_head_from_args(args)  # before any work: an option misused fails first
+    settings = common.settings_for_input(args)
+    utterance = read_source(settings).utterance
     common.info(args, f"alphabet: {utterance.meta.get('alphabet_reason', utterance.alphabet)}")
-    tracks = generate(utterance, **common.generator_kwargs(args))
-    if motion is not None:
-        from ..motion.combine import animate
-
-        tracks = animate(tracks, **motion)
+    tracks = make_tracks(settings, utterance)
     text = tracks.to_json() if kind == "json" else tracks.to_csv()
     if args.output == "-":
         try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 from ..errors import StageError
 
@@ -36,6 +37,7 @@ SPEECH_WORD_TEXTS = "diviseme:speech:wordTexts"
 SPEECH_TEXT = "diviseme:speech:text"
 SPEECH_METHOD = "diviseme:speech:method"
 SPEECH_FPS = "diviseme:speech:framesPerSecond"
+SPEECH_FPS_RATIO = "diviseme:speech:framesPerSecondRatio"
 SPEECH_START_FRAME = "diviseme:speech:startFrame"
 SPEECH_DATABASE = "diviseme:speech:database"
 SPEECH_AUDIO = "diviseme:speech:audio"
@@ -159,6 +161,16 @@ class Speech:
     start_frame: int = 1001
     database: str | None = None  # prim path
     audio: str | None = None  # prim path
+    fps_ratio: Fraction | None = None  # the exact rate; None: not authored (a whole rate)
+
+    @property
+    def frame_rate(self) -> Fraction:
+        """The exact frame rate: the authored ratio, else the whole or NTSC rate ``fps`` is."""
+        if self.fps_ratio is not None:
+            return self.fps_ratio
+        from ..framerate import parse_fps
+
+        return parse_fps(Fraction(int(self.fps)) if float(self.fps).is_integer() else self.fps)
 
     def phoneme_at(self, seconds: float) -> str | None:
         """The phoneme sounding at ``seconds`` (None outside the speech or in silence)."""
@@ -195,7 +207,8 @@ def speech_values(tracks, text: str | None = None) -> list[tuple[str, str, objec
         (SPEECH_METHOD, "Token", tracks.method),
         (SPEECH_FPS, "Double", float(tracks.fps)),
         (SPEECH_START_FRAME, "Int", int(tracks.start_frame)),
-    ]
+    ] + ([] if Fraction(tracks.fps).denominator == 1 else [
+        (SPEECH_FPS_RATIO, "Int2", _vec2i(Fraction(tracks.fps)))])
 
 
 def apply_speech(prim, tracks, text: str | None = None, database=None, audio=None) -> None:
@@ -259,7 +272,22 @@ def read_speech(prim) -> Speech | None:
         start_frame=int(get(SPEECH_START_FRAME, 1001)),
         database=first_target(SPEECH_DATABASE),
         audio=first_target(SPEECH_AUDIO),
+        fps_ratio=_ratio(prim.GetAttribute(SPEECH_FPS_RATIO).Get()),
     )
+
+
+def _vec2i(rate: Fraction):
+    from pxr import Gf
+
+    return Gf.Vec2i(rate.numerator, rate.denominator)
+
+
+def _ratio(value) -> Fraction | None:
+    """(numerator, denominator) as a Fraction; None when absent or not a positive ratio."""
+    if value is None:
+        return None
+    numerator, denominator = int(value[0]), int(value[1])
+    return Fraction(numerator, denominator) if numerator > 0 and denominator > 0 else None
 
 
 # --- DivisemeFaceLandmarksAPI ----------------------------------------------------------
@@ -289,3 +317,16 @@ def read_landmarks(mesh_prim) -> dict[str, int]:
     if len(names) != len(indices):
         raise StageError(f"{len(names)} landmark names but {len(indices)} indices", where)
     return {str(n): int(i) for n, i in zip(names, indices)}
+
+
+def stage_frame_rate(stage) -> Fraction:
+    """The stage's exact frame rate: from its speech data when it has any, else its metadata."""
+    from pxr import Usd
+
+    from ..framerate import parse_fps
+
+    for prim in Usd.PrimRange(stage.GetPseudoRoot()):
+        if prim.HasAPI(SPEECH_API):
+            return read_speech(prim).frame_rate
+    value = stage.GetFramesPerSecond() or stage.GetTimeCodesPerSecond() or 24
+    return parse_fps(Fraction(int(value)) if float(value).is_integer() else float(value))

@@ -1,14 +1,21 @@
-"""The living-head options the commands share: on by default where they write a shot (generate,
-say, sync), off unless --motion where the paper's generator alone is the default (tracks,
-compare)."""
+"""Command-line options onto diviseme.pipeline.ShotSettings, flag by field.
+
+A flag's destination is the field's flat name (``--start-frame`` -> ``start_frame``,
+``--seed`` -> ``living_head.seed``), or ``no_<name>`` for a switch that turns a field off
+(``--no-blinks``, ``--no-camera``); settings_from_args picks every one up, so a new
+setting is one field in diviseme.pipeline.settings plus one flag. The living head is on by
+default where a command writes a shot (generate, say, sync) and off unless --motion where
+the paper's generator alone is the default (tracks, compare).
+"""
 
 from __future__ import annotations
 
 import argparse
 
 from ..errors import UsageError
+from ..pipeline.settings import LivingHead, ShotSettings, Source, build_section, flat_fields
 
-__all__ = ["add_motion_options", "motion_kwargs", "apply_motion"]
+__all__ = ["add_motion_options", "living_head_from_args", "settings_from_args"]
 
 
 def add_motion_options(p: argparse.ArgumentParser, on_by_default: bool = True) -> None:
@@ -43,51 +50,45 @@ def add_motion_options(p: argparse.ArgumentParser, on_by_default: bool = True) -
                    help="a diviseme.MotionParameters JSON file instead of the bundled one")
 
 
-#: option -> (argparse dest, its default): what a command that is off by default refuses
-#: without --motion, since an --emotion that silently does nothing would look like a bug
-_TUNING = {"--emotion": ("emotion", None), "--emotion-marks": ("emotion_marks", None),
-           "--no-blinks": ("no_blinks", False), "--no-brows": ("no_brows", False),
-           "--no-head-motion": ("no_head_motion", False), "--expressiveness": ("expressiveness", 1.0),
-           "--seed": ("seed", 0), "--emotion-set": ("emotion_set", None),
-           "--motion-parameters": ("motion_parameters", None)}
+def _value(args: argparse.Namespace, name: str):
+    """The option for flat setting ``name``: ``args.name``, or not ``args.no_name``; else absent."""
+    if hasattr(args, name):
+        return getattr(args, name)
+    if hasattr(args, f"no_{name}"):
+        return not getattr(args, f"no_{name}")
+    return _ABSENT
 
 
-def motion_kwargs(args: argparse.Namespace) -> dict | None:
-    """Keyword arguments for diviseme.motion.combine.animate; None with --no-motion, or
-    without --motion where the living head is off by default."""
-    from .emotion import default_emotion_set, load_emotion_set, parse_emotion, read_emotion_marks
-    from .parameters import load_motion_parameters
+_ABSENT = object()
 
-    if getattr(args, "no_motion", False):
-        return None
+
+def living_head_from_args(args: argparse.Namespace) -> LivingHead:
+    """The living-head settings of the options; refuses tuning without --motion where it is off."""
+    values = {}
+    for name, section in flat_fields().items():
+        if section == "living_head" and (value := _value(args, name)) is not _ABSENT:
+            values["enabled" if name == "motion" else name] = value
+    head = build_section(LivingHead, values)
     if getattr(args, "motion", None) is False:
-        given = [o for o, (dest, default) in _TUNING.items() if getattr(args, dest) != default]
+        from dataclasses import fields
+
+        given = [f"--{f.name.replace('_', '-')}" if not isinstance(f.default, bool)
+                 else f"--no-{f.name.replace('_', '-')}"
+                 for f in fields(LivingHead)
+                 if f.name != "enabled" and getattr(head, f.name) != f.default]
         if given:
             verb = "needs" if len(given) == 1 else "need"
             raise UsageError(f"{', '.join(given)} {verb} --motion (the living head is off by "
                              "default in this command)")
-        return None
-    if args.seed < 0:
-        raise UsageError(f"--seed {args.seed}: must be 0 or more")
-    emotions = load_emotion_set(args.emotion_set) if args.emotion_set else default_emotion_set()
-    return {
-        "emotion": parse_emotion(args.emotion, emotions) if args.emotion else None,
-        "emotion_marks": (read_emotion_marks(args.emotion_marks, emotions)
-                          if args.emotion_marks else None),
-        "blinks": not args.no_blinks,
-        "brows": not args.no_brows,
-        "head_motion": not args.no_head_motion,
-        "expressiveness": args.expressiveness,
-        "seed": args.seed,
-        "emotions": emotions,
-        "parameters": (load_motion_parameters(args.motion_parameters)
-                       if args.motion_parameters else None),
-    }
+    return head
 
 
-def apply_motion(tracks, args: argparse.Namespace):
-    """``tracks`` with the living head added as the options say (unchanged with --no-motion)."""
-    from .combine import animate
-
-    kwargs = motion_kwargs(args)
-    return tracks if kwargs is None else animate(tracks, **kwargs)
+def settings_from_args(args: argparse.Namespace, source: Source) -> ShotSettings:
+    """The shot settings the parsed options describe, with ``source`` as the command read it."""
+    values = {}
+    for name, section in flat_fields().items():
+        if section == "" and (value := _value(args, name)) is not _ABSENT:
+            values[name] = value
+    values["source"] = source
+    values["living_head"] = living_head_from_args(args)
+    return ShotSettings.from_flat(values)

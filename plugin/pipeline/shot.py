@@ -1,0 +1,210 @@
+"""A shot from its settings: read or speak or align the source, generate, add the living head, write."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UsageError
+from .settings import LivingHead, ShotSettings
+
+__all__ = ["Log", "Spoken", "ShotResult", "read_source", "make_tracks", "make_shot",
+           "living_head_options", "frame_range"]
+
+#: where the library sends its status lines; a caller prints them, logs them or drops them
+Log = Callable[[str], None]
+
+
+def _quiet(_message: str) -> None:
+    pass
+
+
+@dataclass(frozen=True)
+class Spoken:
+    """The source turned into timed phonemes, with what produced them."""
+
+    utterance: object  # diviseme.utterance.Utterance
+    speech: object | None = None  # diviseme.speech.synthesis.Speech (text sources)
+    alignment: object | None = None  # diviseme.speech.alignment.Alignment (audio sources)
+    audio: object | None = None  # the recording as diviseme.speech.audio.Audio (audio sources)
+
+
+@dataclass(frozen=True)
+class ShotResult:
+    """What make_shot wrote: the shot's paths, its tracks and its source."""
+
+    paths: object  # diviseme.usd.shot.ShotPaths
+    tracks: object  # diviseme.tracks.Tracks
+    spoken: Spoken
+    wav: Path | None = None  # the spoken line's WAV (text sources)
+    wav_rate: int | None = None
+    alignment_file: Path | None = None  # the saved TextGrid (audio sources)
+
+
+def read_source(settings: ShotSettings, log: Log | None = None,
+                where: str | None = None) -> Spoken:
+    """The settings' source as an Utterance: a phoneme file read, a line spoken, or a take aligned.
+
+    ``where`` names the source in messages (a manifest row, say) instead of its file.
+    """
+    log = log or _quiet
+    s = settings.source
+    if s.kind == "phonemes":
+        from ..readers import read_utterance
+
+        return Spoken(read_utterance(s.path, format=s.format, alphabet=s.alphabet, tier=s.tier,
+                                     unknown=s.unknown))
+    if s.kind == "text":
+        from ..speech.synthesis import speak
+
+        speech = speak(s.text or "", voice=s.voice, rate=s.rate, unknown=s.unknown,
+                       source=where or s.path or "text argument")
+        return Spoken(speech.utterance, speech=speech)
+    from ..speech import alignment
+    from ..speech.audio import read_audio
+
+    audio = read_audio(s.path)
+    floor = alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
+    result = alignment.align(audio, s.text or "", unknown=s.unknown, source=where or s.path,
+                             min_confidence=floor)
+    for word, phones in result.added_words.items():
+        log(f"not in the dictionary: {word!r}, pronounced {' '.join(phones)} (from eSpeak NG)")
+    for warning in result.warnings:
+        log(f"warning: {warning}")
+    return Spoken(result.utterance, alignment=result, audio=audio)
+
+
+def living_head_options(head: LivingHead) -> dict | None:
+    """Keyword arguments of diviseme.motion.combine.animate; None when the living head is off."""
+    if not head.enabled:
+        return None
+    from ..motion.emotion import (
+        default_emotion_set,
+        load_emotion_set,
+        parse_emotion,
+        read_emotion_marks,
+    )
+    from ..motion.parameters import load_motion_parameters
+
+    emotions = load_emotion_set(head.emotion_set) if head.emotion_set else default_emotion_set()
+    return {
+        "emotion": parse_emotion(head.emotion, emotions) if head.emotion else None,
+        "emotion_marks": (read_emotion_marks(head.emotion_marks, emotions)
+                          if head.emotion_marks else None),
+        "blinks": head.blinks,
+        "brows": head.brows,
+        "head_motion": head.head_motion,
+        "expressiveness": head.expressiveness,
+        "seed": head.seed,
+        "emotions": emotions,
+        "parameters": (load_motion_parameters(head.motion_parameters)
+                       if head.motion_parameters else None),
+    }
+
+
+def make_tracks(settings: ShotSettings, utterance, *, living_head: bool = True):
+    """The generator's tracks for ``utterance``, with the living head when the settings ask."""
+    from ..generator import generate
+
+    database = None
+    if settings.database:
+        from ..database import load_database
+
+        database = load_database(settings.database)
+    tracks = generate(utterance, database=database, **settings.generator_options())
+    options = living_head_options(settings.living_head) if living_head else None
+    if options is not None:
+        from ..motion.combine import animate
+
+        tracks = animate(tracks, **options)
+    return tracks
+
+
+def _check_outputs(settings: ShotSettings, wav: Path | None, alignment_file: Path | None) -> None:
+    if wav is not None and wav.suffix.lower() != ".wav":
+        raise UsageError(f"--wav {wav}: the audio is written as WAV; the name must end in .wav")
+    if alignment_file is not None:
+        if settings.source.kind != "audio":
+            raise UsageError("an alignment is saved only for an audio source")
+        if alignment_file.suffix.lower() != ".textgrid":
+            raise UsageError(f"--save-alignment {alignment_file}: the file must end in .TextGrid")
+
+
+def _wav_rate(value: str, native: int) -> int:
+    if str(value).strip().lower() == "native":
+        return native
+    try:
+        rate = int(value)
+    except ValueError:
+        rate = 0
+    if not 8000 <= rate <= 192000:
+        raise UsageError(f"--audio-rate {value!r}: give a rate from 8000 to 192000 Hz or 'native'")
+    return rate
+
+
+def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
+              layer: str | os.PathLike | None = None, wav: str | os.PathLike | None = None,
+              alignment_file: str | os.PathLike | None = None,
+              log: Log | None = None, where: str | None = None) -> ShotResult:
+    """Write the shot stage ``output`` and its animation layer (and WAV, TextGrid) from ``settings``.
+
+    ``layer`` defaults to OUTPUT.anim.<ext>; a text source's WAV to OUTPUT.wav beside the
+    shot; ``alignment_file`` saves an audio source's alignment as a TextGrid. Every file is
+    written atomically and nothing is left when any step fails. Status lines go to ``log``.
+    """
+    from ..atomic import provisional
+    from ..usd.shot import write_shot
+
+    shot = Path(output)
+    s = settings.source
+    wav_path = (Path(wav) if wav else shot.with_suffix(".wav")) if s.kind == "text" else None
+    grid = Path(alignment_file) if alignment_file else None
+    _check_outputs(settings, wav_path, grid)
+    if s.kind == "text":
+        _wav_rate(s.audio_rate, 8000)  # a bad rate fails before eSpeak runs
+    spoken = read_source(settings, log, where)
+    tracks = make_tracks(settings, spoken.utterance)
+    text = settings.text
+    if not text and s.kind == "audio":
+        text = (s.text or "").strip()
+    elif not text and s.kind == "text":
+        text = spoken.utterance.text
+    audio = settings.audio
+    if audio is None and s.kind == "audio":
+        audio = s.path
+
+    def write(audio_file):
+        return write_shot(tracks, shot, head=settings.head, layer=layer, audio=audio_file,
+                          text=text, mapping=settings.mapping, camera=settings.camera,
+                          skel_root=settings.skel_root)
+
+    rate = None
+    if wav_path is not None:
+        from ..speech.audio import write_wav
+
+        native = spoken.speech.audio
+        rate = _wav_rate(s.audio_rate, native.rate)
+        with provisional(wav_path):
+            write_wav(wav_path, native.resampled(rate).samples, rate, bits=s.bits)
+            paths = write(audio if audio is not None else wav_path)
+    elif grid is not None:
+        from ..readers import write_textgrid
+
+        with provisional(grid):
+            write_textgrid(spoken.utterance, grid)
+            paths = write(audio)
+    else:
+        paths = write(audio)
+    return ShotResult(paths, tracks, spoken, wav_path, rate, grid)
+
+
+def frame_range(settings: ShotSettings, log: Log | None = None,
+                where: str | None = None) -> tuple[int, int]:
+    """First and last frame of the shot the settings make, without running the generator."""
+    from ..tracks import frame_times
+
+    spoken = read_source(settings, log, where)
+    count = len(frame_times(spoken.utterance.end, settings.fps))
+    return settings.start_frame, settings.start_frame + count - 1

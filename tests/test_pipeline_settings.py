@@ -1,0 +1,73 @@
+"""diviseme.pipeline.ShotSettings: one typed, serialisable description of a shot."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+
+import pytest
+
+from diviseme.errors import InputError
+from diviseme.pipeline import LivingHead, ShotSettings, Source, flat_fields
+
+EVERY_LIVING_HEAD = LivingHead(enabled=True, emotion="happy:0.5", emotion_marks=None,
+                               blinks=False, brows=False, head_motion=False,
+                               expressiveness=1.5, seed=7)
+
+
+def test_when_settings_go_through_json_then_they_come_back_equal_with_an_exact_rate():
+    settings = ShotSettings(Source("phonemes", "line.TextGrid", tier="phones"), method="cohen-massaro",
+                            fps="50/3", start_frame=1, mapping="arkit", living_head=EVERY_LIVING_HEAD)
+    doc = json.loads(settings.to_json())
+    assert doc["schema"] == "diviseme.ShotSettings.1"
+    assert doc["fps"] == "50/3"
+    back = ShotSettings.from_dict(doc)
+    assert back == settings
+    assert back.fps == Fraction(50, 3)
+
+
+def test_when_written_without_defaults_then_only_the_changed_fields_remain():
+    settings = ShotSettings(Source("phonemes", "a.json"), living_head=LivingHead(seed=3))
+    doc = settings.to_dict(defaults=False)
+    assert doc == {"schema": "diviseme.ShotSettings.1", "source": {"path": "a.json"},
+                   "living_head": {"seed": 3}}
+    assert ShotSettings.from_dict(doc) == settings
+
+
+def test_when_23_976_is_given_then_the_rate_is_24000_over_1001():
+    assert ShotSettings(Source("text", text="Hi."), fps="23.976").fps == Fraction(24000, 1001)
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"source": {"path": "a.json"}, "speed": 2}, "unknown setting speed"),
+    ({"source": {"path": "a.json", "voices": "en"}}, "unknown setting source.voices"),
+    ({"source": {"path": "a.json"}, "start_frame": "ten"}, "start_frame 'ten' is not a whole number"),
+    ({"source": {"path": "a.json"}, "living_head": {"blinks": "maybe"}}, "use true or false"),
+    ({"source": {"kind": "audio", "path": "take.wav"}}, "needs its transcript"),
+    ({"source": {"kind": "phonemes"}}, "needs a path"),
+    ({"source": {"path": "a.json"}, "method": "magic"}, "use one of diviseme, cohen-massaro"),
+    ({"source": {"path": "a.json"}, "living_head": {"seed": -1}}, "must be 0 or more"),
+    ({"schema": "diviseme.ShotSettings.9", "source": {"path": "a.json"}},
+     "this version reads diviseme.ShotSettings.1"),
+])
+def test_when_a_setting_is_bad_then_one_message_names_it(doc, message):
+    with pytest.raises(InputError) as caught:
+        ShotSettings.from_dict(doc, "shot.json")
+    assert message in str(caught.value)
+    assert str(caught.value).startswith("shot.json: ")
+
+
+def test_when_flat_names_are_given_then_they_reach_their_sections():
+    settings = ShotSettings.from_flat({"source": Source("phonemes", "a.json"), "seed": "4",
+                                       "blinks": "no", "motion": "yes", "fps": "25",
+                                       "camera": "false"})
+    assert settings.living_head.seed == 4 and settings.living_head.blinks is False
+    assert settings.fps == 25 and settings.camera is False
+    assert settings.flat()["seed"] == 4
+    assert {"seed", "emotion", "blinks", "brows", "head_motion", "expressiveness", "motion",
+            "emotion_marks", "emotion_set", "motion_parameters"} <= set(flat_fields())
+
+
+def test_when_a_flat_name_is_unknown_then_the_known_ones_are_listed():
+    with pytest.raises(InputError, match="unknown setting 'sed'; known: .*seed"):
+        ShotSettings.from_flat({"sed": "1"})
