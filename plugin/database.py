@@ -147,23 +147,12 @@ class Database:
         }
 
 
-def load_database(path: str | Path | None = None) -> Database:
-    """Load a database from JSON (default: the bundled one) or from a USD file.
-
-    USD files (.usda/.usdc/.usd) are read through diviseme.usd.database, which looks for
-    a DivisemeDatabase prim.
-    """
-    if path is None:
-        return default_database()
-    path = Path(path)
-    if path.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz"):
-        from .usd.database import read_database  # USD only when asked for
-
-        return read_database(path)
+def read_json_database(path: str | Path) -> Database:
+    """A database from its JSON data file (diviseme.database_file reads USD ones too)."""
     return Database(load_json(path, SCHEMA), where=str(path))
 
 
 @lru_cache(maxsize=1)
 def default_database() -> Database:
-    path = data_path("database.json")
-    return Database(load_json(path, SCHEMA), where=str(path))
+    """The bundled database (plugin/data/database.json), read once."""
+    return read_json_database(data_path("database.json"))

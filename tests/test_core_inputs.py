@@ -8,7 +8,8 @@ from fractions import Fraction
 import pytest
 
 from diviseme.atomic import atomic_path, write_text
-from diviseme.database import Database, default_database, load_database
+from diviseme.database import Database, default_database
+from diviseme.database_file import load_database
 from diviseme.errors import DatabaseError, DivisemeError, InputError, UnknownPhonemeError
 from diviseme.framerate import format_fps, parse_fps, parse_frame_range
 from diviseme.utterance import Utterance

@@ -7,7 +7,8 @@ import pytest
 from pxr import Sdf, Usd
 
 import diviseme  # noqa: F401
-from diviseme.database import default_database, load_database
+from diviseme.database import default_database
+from diviseme.database_file import load_database
 from diviseme.errors import DatabaseError, DivisemeError, StageError
 from diviseme.generator import generate
 from diviseme.usd import database as usddb

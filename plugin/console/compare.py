@@ -22,7 +22,7 @@ import statistics
 import time
 from pathlib import Path
 
-from ..database import load_database
+from ..database_file import load_database
 from ..framerate import format_fps, parse_fps
 from ..generator import generate
 from ..phonemes import PAUSE

@@ -110,7 +110,7 @@ def make_tracks(settings: ShotSettings, utterance, *, living_head: bool = True):
 
     database = None
     if settings.database:
-        from ..database import load_database
+        from ..database_file import load_database
 
         database = load_database(settings.database)
     tracks = generate(utterance, database=database, **settings.generator_options())

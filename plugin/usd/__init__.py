@@ -1,1 +1,1 @@
-"""USD: the head asset, the animation layer writer, validation and measurement."""
+"""Pipeline USD: the schema and its registration, the animation layer, the shot stage, head binding and mappings, the database prim, joints."""

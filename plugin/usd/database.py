@@ -260,10 +260,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="database JSON or USD file (default: the bundled database)")
     args = p.parse_args(argv)
     try:
-        from ..database import load_database
+        from ..database import read_json_database
         from ..datafiles import bundled
 
-        db = load_database(args.source) if args.source else default_database()
+        if args.source is None:
+            db = default_database()
+        elif Path(args.source).suffix.lower() in (".usd", ".usda", ".usdc", ".usdz"):
+            db = read_database(args.source)
+        else:
+            db = read_json_database(args.source)
         text = "" if args.source else str(bundled("database.json", SCHEMA).get("description", ""))
         print(write_database(db, args.output, description=text))
     except DivisemeError as exc:
