@@ -7,15 +7,17 @@ from collections import Counter
 from dataclasses import dataclass, field
 from functools import cache
 
-from .datafiles import bundled
+from .datafiles import load_json
 from .errors import DatabaseError, InputError
 from .phonemes import PAUSE, default_phoneme_set
+from .registry import registry
 
 __all__ = ["ALPHABETS", "Alphabet", "get_alphabet", "detect_alphabet", "explain_detection",
            "to_sampa"]
 
-#: Names accepted by ``--alphabet``; ``auto`` is resolved by :func:`detect_alphabet`.
-ALPHABETS = ("sampa", "xsampa", "ipa", "arpabet", "espeak")
+#: Names accepted by ``--alphabet``, from the plugin registry (the built-ins: sampa, xsampa,
+#: ipa, arpabet, espeak); ``auto`` is resolved by :func:`detect_alphabet`.
+ALPHABETS = tuple(registry().names("alphabets"))
 
 #: When two alphabets know equally many symbols, the earlier one wins (SAMPA is the
 #: internal alphabet, so a file that is valid SAMPA is read unchanged).
@@ -154,10 +156,10 @@ def _check_entry(name: str, symbol: str, value, inventory) -> object:
 
 @cache
 def get_alphabet(name: str) -> Alphabet:
-    """The bundled table ``name``, validated on first use."""
+    """The registered table ``name`` (a diviseme.Alphabet file), validated on first use."""
     if name not in ALPHABETS:
         raise InputError(f"unknown alphabet {name!r}; use auto or one of {', '.join(ALPHABETS)}")
-    data = bundled(f"alphabets/{name}.json", "diviseme.Alphabet")
+    data = load_json(registry().get("alphabets", name).table, "diviseme.Alphabet")
     inventory = default_phoneme_set()
     raw = dict(data.get("map", {}))
     if data.get("identity"):

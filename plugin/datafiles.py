@@ -16,8 +16,10 @@ def data_path(name: str) -> Path:
     return DATA_DIR / name
 
 
-def load_json(path: str | Path, schema_prefix: str | None = None) -> dict:
-    """Read a JSON data file; check that its ``schema`` is ``<prefix>.<N>``."""
+def load_json(path: str | Path, schema_prefix: str | None = None,
+              versions: tuple[int, ...] = (1,)) -> dict:
+    """Read a JSON data file; check that its ``schema`` is ``<prefix>.<N>`` with N one of
+    ``versions`` (a file of another version is refused, naming the versions read)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -38,10 +40,14 @@ def load_json(path: str | Path, schema_prefix: str | None = None) -> dict:
             raise DatabaseError(
                 f"schema is {tag!r}; expected '{schema_prefix}.<version>'", str(path)
             )
+        if int(version) not in versions:
+            supported = " or ".join(f"{schema_prefix}.{v}" for v in versions)
+            raise DatabaseError(f"schema {tag!r} is not a version this diviseme reads; it reads "
+                                f"{supported}", str(path))
     return data
 
 
 @cache
-def bundled(name: str, schema_prefix: str | None = None) -> dict:
+def bundled(name: str, schema_prefix: str | None = None, versions: tuple[int, ...] = (1,)) -> dict:
     """A bundled data file, parsed once per process."""
-    return load_json(data_path(name), schema_prefix)
+    return load_json(data_path(name), schema_prefix, versions)

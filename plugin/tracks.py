@@ -1,15 +1,12 @@
-"""Landmarks and action-unit weight tracks: sampling at a frame rate, CSV and JSON export."""
+"""Landmarks and action-unit weight tracks, sampled at an exact frame rate (exports: diviseme.exporters)."""
 
 from __future__ import annotations
 
-import io
-import json
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
 
-from .framerate import format_fps
 from .utterance import Utterance
 
 LANDMARK_KINDS = ("vowel", "CV", "VC", "rest")
@@ -106,53 +103,3 @@ class Tracks:
     def weight(self, au: str) -> np.ndarray:
         return self.weights[:, self.au_names.index(au)]
 
-    def phonemes_json(self) -> list[dict]:
-        if self.utterance is None:
-            return []
-        out = []
-        for i, p in enumerate(self.utterance.phones):
-            item = {"symbol": p.symbol, "start": round(p.start, 9), "end": round(p.end, 9),
-                    "viseme": self.viseme_of[i] if i < len(self.viseme_of) else None}
-            if p.stress is not None:
-                item["stress"] = p.stress
-            if p.word is not None:
-                item["word"] = p.word
-            out.append(item)
-        return out
-
-    def to_json_dict(self) -> dict:
-        return {
-            "fps": float(self.fps) if self.fps.denominator != 1 else self.fps.numerator,
-            "fps_rational": [self.fps.numerator, self.fps.denominator],
-            "fps_label": format_fps(self.fps),
-            "start_frame": self.start_frame,
-            "method": self.method,
-            "action_units": list(self.au_names),
-            "frames": self.frames.tolist(),
-            "times": [round(float(t), 9) for t in self.times],
-            "weights": np.round(self.weights.astype(np.float64), 6).tolist(),
-            "phonemes": self.phonemes_json(),
-            "landmarks": [lm.to_dict() for lm in self.landmarks],
-            **({"joints": self.joints_json()} if self.joints is not None else {}),
-        }
-
-    def joints_json(self) -> dict:
-        """The head motion: per frame a rotation per joint, on top of its rest pose, as
-        (w, x, y, z) quaternions, and the whole head's rotation vector in degrees."""
-        joints = self.joints
-        wxyz = np.round(np.asarray(joints.rotations, np.float64)[..., [3, 0, 1, 2]], 7)
-        return {"names": list(joints.joint_names), "quaternion": ["w", "x", "y", "z"],
-                "rotations": wxyz.tolist(), "axes": ["pitch", "yaw", "roll"],
-                "angles_deg": np.round(np.asarray(joints.angles, np.float64), 6).tolist()}
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_json_dict(), indent=1) + "\n"
-
-    def to_csv(self) -> str:
-        buf = io.StringIO()
-        buf.write("frame,time," + ",".join(self.au_names) + "\n")
-        frames = self.frames
-        for i in range(len(self.times)):
-            row = ",".join(f"{w:.6f}" for w in self.weights[i])
-            buf.write(f"{frames[i]},{self.times[i]:.6f},{row}\n")
-        return buf.getvalue()

@@ -185,7 +185,7 @@ class Result:
 def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, frames: list[int],
                   settings: Settings, choice: Choice, resume: bool = False, quiet: bool = False,
                   log: Callable[[str], None] | None = None, stage=None,
-                  progress_stream=sys.stderr) -> Result:
+                  progress_stream=None) -> Result:
     """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``.
 
     ``stage`` is the stage already open (opened here when None); progress goes to

@@ -222,3 +222,19 @@ def test_when_fps_is_50_over_3_then_the_exr_metadata_says_50_over_3(tmp_path, re
     header = exr.read_header(out / "line.1002.exr")
     assert tuple(int(v) for v in header["framesPerSecond"]) == (50, 3)
     assert header["fps"] == "50/3"
+
+
+@pytest.mark.slow
+def test_the_python_example_of_the_pipeline_guide_runs_as_written(tmp_path, repo_root,
+                                                                   monkeypatch):
+    pytest.importorskip("mitsuba")
+    import re
+
+    doc = (repo_root / "docs" / "pipeline-api.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n(.*?)```", doc, re.S).group(1)
+    monkeypatch.chdir(repo_root)
+    lines = []
+    exec(code.replace("out/api", str(tmp_path)), {"print": lambda *a: lines.append(a)})
+    assert lines[-1] == (["affluence.1001.exr", "affluence.1002.exr"],)
+    shot, first, last = next(a for a in lines if len(a) == 3)
+    assert first == 1001 and last > 1001 and str(shot).startswith(str(tmp_path))

@@ -71,3 +71,74 @@ def test_when_flat_names_are_given_then_they_reach_their_sections():
 def test_when_a_flat_name_is_unknown_then_the_known_ones_are_listed():
     with pytest.raises(InputError, match="unknown setting 'sed'; known: .*seed"):
         ShotSettings.from_flat({"sed": "1"})
+
+
+@pytest.mark.parametrize("loader, schema", [
+    ("diviseme.motion.emotion:load_emotion_set", "diviseme.EmotionSet"),
+    ("diviseme.visemes:load_viseme_table", "diviseme.VisemeTable"),
+    ("diviseme.database_file:load_database", "diviseme.Database"),
+])
+def test_when_a_data_file_has_an_unknown_version_then_it_is_refused_naming_the_supported_one(
+        tmp_path, loader, schema):
+    import importlib
+
+    from diviseme.errors import DivisemeError
+
+    module, name = loader.split(":")
+    path = tmp_path / "data.json"
+    path.write_text(json.dumps({"schema": f"{schema}.9"}))
+    with pytest.raises(DivisemeError) as caught:
+        getattr(importlib.import_module(module), name)(path)
+    assert str(caught.value) == (f"{path}: schema '{schema}.9' is not a version this diviseme "
+                                 f"reads; it reads {schema}.1")
+
+
+def test_when_a_sample_is_of_the_old_version_then_it_is_refused_naming_version_2(tmp_path):
+    from diviseme.console.samples import load_sample
+
+    (tmp_path / "sample.json").write_text('{"schema": "diviseme.Sample.1", "input": "a.json"}')
+    with pytest.raises(InputError, match="it reads diviseme.Sample.2"):
+        load_sample(tmp_path)
+
+
+def test_every_public_function_and_class_of_the_api_has_a_docstring():
+    import importlib
+    import inspect
+
+    missing = []
+    for name in ("diviseme.pipeline", "diviseme.pipeline.settings", "diviseme.pipeline.shot",
+                 "diviseme.pipeline.render", "diviseme.registry", "diviseme.exporters",
+                 "diviseme.readers"):
+        module = importlib.import_module(name)
+        assert module.__doc__, name
+        for attr in getattr(module, "__all__", []):
+            obj = getattr(module, attr)
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                if not inspect.getdoc(obj):
+                    missing.append(f"{name}.{attr}")
+                for meth, member in vars(obj).items() if inspect.isclass(obj) else ():
+                    if inspect.isfunction(member) and not meth.startswith("_") \
+                            and not inspect.getdoc(member):
+                        missing.append(f"{name}.{attr}.{meth}")
+    assert missing == []
+
+
+def test_every_top_level_setting_is_a_manifest_column():
+    from diviseme.batch.manifest import COLUMNS
+
+    assert {n for n, section in flat_fields().items() if section != "source"} - set(COLUMNS) \
+        == set()
+
+
+@pytest.mark.parametrize("command", ["generate", "say", "sync"])
+def test_every_option_of_a_shot_command_is_a_setting_or_says_where_its_output_goes(command):
+    import importlib
+
+    parser = importlib.import_module(f"diviseme.console.{command}").build_parser()
+    outputs = {"help", "debug", "quiet", "output", "layer", "wav", "save_alignment",
+               "list_voices", "input", "line", "recording", "text_file", "transcript",
+               "transcript_file"}
+    names = set(flat_fields())
+    unmapped = [a.dest for a in parser._actions if a.dest not in outputs
+                and a.dest not in names and a.dest.removeprefix("no_") not in names]
+    assert unmapped == []

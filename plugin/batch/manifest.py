@@ -43,8 +43,6 @@ COLUMNS = {
     "audio_rate": "text",
     "bits": "choice",
     "min_confidence": "float",
-    "skel_root": "text",
-    "camera": "bool",
     "motion": "bool",
     "emotion_marks": "path",
     "blinks": "bool",
@@ -55,6 +53,21 @@ COLUMNS = {
     "emotion_set": "path",
     "motion_parameters": "path",
 }
+
+
+def _setting_columns() -> dict[str, str]:
+    """A column for every other top-level shot setting, typed from its field: a new
+    ShotSettings field is a manifest column with no change here."""
+    from fractions import Fraction
+
+    from ..pipeline.settings import flat_fields, flat_type
+
+    kinds = {bool: "bool", int: "int", float: "float", str: "text", Fraction: "fps"}
+    return {name: kinds[flat_type(name)] for name, section in flat_fields().items()
+            if section == "" and name not in COLUMNS}
+
+
+COLUMNS.update(_setting_columns())
 CHOICES = {
     "method": METHODS,
     "alphabet": ("auto", *ALPHABETS),

@@ -14,6 +14,7 @@ COMMANDS = {
     "generate": "generate",
     "head": "head",
     "env": "env",
+    "plugins": "plugins",
     "validate": "validate",
     "measure": "measure",
     "render": "render",

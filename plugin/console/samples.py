@@ -51,12 +51,9 @@ def load_sample(folder: Path) -> Sample:
 
     where = folder / "sample.json"
     try:
-        data = load_json(where, SCHEMA)
+        data = load_json(where, SCHEMA, versions=(VERSION,))
     except DatabaseError as exc:
         raise InputError(exc.message, exc.where) from None
-    if data["schema"] != f"{SCHEMA}.{VERSION}":
-        raise InputError(f"schema {data['schema']!r} is not supported; this version reads "
-                         f"{SCHEMA}.{VERSION}", str(where))
     extra = sorted(set(data) - {"schema", "description", "settings"})
     if extra or not isinstance(data.get("settings"), dict):
         raise InputError(f'needs "settings" (a diviseme.ShotSettings object) and at most a '

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 
 from ..errors import UsageError
 from . import common
@@ -33,22 +32,33 @@ examples:
   diviseme tracks words.json --format gentle --database my_database.json -o out.json
   diviseme tracks line.json --motion --emotion happy:0.5 --seed 7 -o face.json
 
-formats (--format; by default from the extension, .lab and .json by content):
+formats (--format; by default from the extension, and by content where several share one):
 {formats}
 
+exports (--to; by default from the extension of -o):
+{exports}
+
 alphabets (--alphabet; auto picks the one whose table knows the most labels and says so):
-  sampa  xsampa  ipa  arpabet  espeak   (tables: diviseme/data/alphabets/*.json)
+  {alphabets}
 """
 
 
 def build_parser():
-    from ..readers import FORMATS
+    from ..alphabets import ALPHABETS
+    from ..registry import registry
 
-    formats = "\n".join(f"  {name:<9} {text}" for name, text in FORMATS.items())
-    p = common.parser("tracks", __doc__, EPILOG.format(formats=formats))
+    def lines(kind):
+        return "\n".join(f"  {e.name:<9} {e.description} ({' '.join(e.suffixes)})"
+                         for e in registry().all(kind))
+
+    epilog = EPILOG.format(formats=lines("readers"), exports=lines("exporters"),
+                           alphabets="  ".join(ALPHABETS))
+    p = common.parser("tracks", __doc__, epilog)
     p.add_argument("input", metavar="INPUT", help="timed phoneme file")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
-                   help="OUT.csv, OUT.json, or - for stdout")
+                   help="OUT.csv, OUT.json (any exporter's suffix), or - for stdout")
+    p.add_argument("--to", default=None, choices=registry().names("exporters"), metavar="NAME",
+                   help="the exporter (default: from the extension of -o; CSV for -o -)")
     p.add_argument("--json", action="store_true", help="with -o -: write JSON instead of CSV")
     p.add_argument("-q", "--quiet", action="store_true", help="no status lines on stderr")
     common.add_reader_options(p)
@@ -57,29 +67,34 @@ def build_parser():
     return p
 
 
-def _output_kind(args) -> str:
+def _exporter(args):
+    """The exporter -o, --to and --json choose."""
+    from ..exporters import exporter_for
+
+    if args.json and args.to not in (None, "json"):
+        raise UsageError(f"--json does not go with --to {args.to}")
     if args.output == "-":
-        return "json" if args.json else "csv"
-    ext = Path(args.output).suffix.lower()
-    if ext not in (".csv", ".json"):
-        raise UsageError(f"-o {args.output}: the output must end in .csv or .json (or be -)")
-    if args.json and ext != ".json":
+        return exporter_for(name=args.to or ("json" if args.json else "csv"))
+    if args.to:
+        return exporter_for(name=args.to)
+    entry = exporter_for(args.output)
+    if args.json and entry.name != "json":
         raise UsageError(f"--json does not go with -o {args.output}")
-    return ext[1:]
+    return entry
 
 
 def _body(args) -> int:
-    from ..atomic import write_text
+    from ..exporters import export, to_text
     from ..pipeline import make_tracks, read_source
 
-    kind = _output_kind(args)
+    exporter = _exporter(args)
     living_head_from_args(args)  # before any work: an option misused fails first
     settings = common.settings_for_input(args)
     utterance = read_source(settings).utterance
     common.info(args, f"alphabet: {utterance.meta.get('alphabet_reason', utterance.alphabet)}")
     tracks = make_tracks(settings, utterance)
-    text = tracks.to_json() if kind == "json" else tracks.to_csv()
     if args.output == "-":
+        text = to_text(tracks, exporter)
         try:
             sys.stdout.write(text)
             sys.stdout.flush()
@@ -87,7 +102,7 @@ def _body(args) -> int:
             # the reader (e.g. `| head`) has what it wanted; stop quietly like other tools
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    write_text(args.output, text)
+    export(tracks, args.output, exporter)
     common.info(args, f"wrote {args.output}: {len(tracks.times)} frames "
                       f"({tracks.start_frame}-{tracks.end_frame}) of {len(tracks.au_names)} AUs, "
                       f"{len(utterance)} phones, method {tracks.method}")

@@ -25,7 +25,7 @@ METHODS = ("diviseme", "cohen-massaro")
 UNKNOWN = ("error", "rest")
 
 __all__ = ["Source", "LivingHead", "ShotSettings", "SCHEMA", "VERSION", "SOURCE_KINDS",
-           "GENERATOR_FIELDS", "flat_fields", "build_section", "parse_bool"]
+           "GENERATOR_FIELDS", "flat_fields", "flat_type", "build_section", "parse_bool"]
 
 
 @dataclass(frozen=True)
@@ -129,6 +129,7 @@ class ShotSettings:
         return doc
 
     def to_json(self) -> str:
+        """The JSON form as indented text, every field written."""
         return json.dumps(self.to_dict(), indent=1, sort_keys=False) + "\n"
 
     @classmethod
@@ -199,6 +200,14 @@ def flat_fields() -> dict[str, str]:
         else:
             out[f.name] = ""
     return out
+
+
+def flat_type(flat_name: str) -> type:
+    """The value type of the setting with this flat name (bool, int, float, str, Fraction)."""
+    section = flat_fields()[flat_name]
+    cls = {"": ShotSettings, "source": Source, "living_head": LivingHead}[section]
+    hint = typing.get_type_hints(cls)[_field_name(flat_name)]
+    return next((a for a in typing.get_args(hint) if a is not type(None)), hint)
 
 
 def _field_name(flat_name: str) -> str:

@@ -10,17 +10,15 @@ from .assemble import Label, assemble, number
 from .textfile import read_text
 
 NAME = "festival"
-EXTENSIONS = (".lab",)
-DESCRIPTION = "Festival/CMU ARCTIC label (header to '#', then end time in s, colour, label)"
 
 
-def looks_like(text: str) -> bool:
+def looks_like(path: str | Path) -> bool:
     """Festival rather than HTK: a '#' header end, or a first line 'seconds integer label'.
 
     HTK times are whole numbers of 100 ns, so a first field with a decimal point
     followed by an integer colour field is Festival's end time.
     """
-    lines = [line.strip() for line in text.split("\n") if line.strip()]
+    lines = [line.strip() for line in read_text(path).split("\n") if line.strip()]
     if "#" in lines[:50]:
         return True
     if not lines:

@@ -10,11 +10,11 @@ from .jsonfile import expect, loads
 from .textfile import read_text
 
 NAME = "gentle"
-EXTENSIONS = (".json",)
-DESCRIPTION = "Gentle forced-alignment JSON (words with start, end and phones {duration, phone})"
 
 
-def looks_like(data) -> bool:
+def looks_like(path: str | Path) -> bool:
+    """Gentle's JSON: an object with "words" and no "schema"."""
+    data = loads(read_text(path), str(path))
     return isinstance(data, dict) and "words" in data and "schema" not in data
 
 

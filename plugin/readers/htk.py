@@ -11,8 +11,6 @@ from .assemble import Label, assemble, number
 from .textfile import read_text
 
 NAME = "htk"
-EXTENSIONS = (".lab",)
-DESCRIPTION = "HTK/HTS label (start end label, 100 ns units; HTS full-context labels)"
 
 UNITS_PER_SECOND = 10_000_000
 # In an HTS label p1^p2-p3+p4=p5@... the current phone p3 sits between '-' and '+'.
@@ -24,6 +22,13 @@ def current_phone(label: str) -> str:
     """The phone a label names: p3 of an HTS full-context label, else the label itself."""
     match = _FULL_CONTEXT.match(label)
     return match.group(1) if match else label
+
+
+def looks_like(path: str | Path) -> bool:
+    """HTK rather than Festival: a first line 'start end label' with whole-number times."""
+    lines = [line.split() for line in read_text(path).split("\n") if line.strip()]
+    return bool(lines) and len(lines[0]) >= 3 and all(
+        f.lstrip("-").isdigit() for f in lines[0][:2])
 
 
 def parse(text: str, source: str) -> list[Label]:

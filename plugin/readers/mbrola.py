@@ -10,8 +10,6 @@ from .assemble import Label, assemble, number
 from .textfile import read_text
 
 NAME = "pho"
-EXTENSIONS = (".pho",)
-DESCRIPTION = "MBROLA .pho (phoneme, duration in ms, optional pitch pairs: position % and Hz)"
 
 
 def parse(text: str, source: str) -> tuple[list[Label], list[tuple[float, float]]]:

@@ -15,8 +15,6 @@ from .assemble import Label, assemble, number
 from .textfile import read_text
 
 NAME = "textgrid"
-EXTENSIONS = (".textgrid",)
-DESCRIPTION = "Praat TextGrid, long or short text form, UTF-8 or UTF-16 (phone tier by name or --tier)"
 
 #: Tier names taken for the phone tier, in order of preference (case does not matter).
 PHONE_TIERS = ("phones", "phone", "phonemes", "phoneme", "segments", "segment", "phn", "ph",

@@ -11,13 +11,13 @@ from .jsonfile import expect, loads
 from .textfile import read_text
 
 NAME = "json"
-EXTENSIONS = (".json",)
-DESCRIPTION = 'diviseme JSON ("schema": "diviseme.Utterance.1"; see docs/input-formats.md)'
 SCHEMA = "diviseme.Utterance"
 VERSION = 1
 
 
-def looks_like(data) -> bool:
+def looks_like(path: str | Path) -> bool:
+    """diviseme's JSON: an object whose "schema" is diviseme.Utterance.<N>."""
+    data = loads(read_text(path), str(path))
     return isinstance(data, dict) and str(data.get("schema", "")).startswith(SCHEMA + ".")
 
 

@@ -1,0 +1,163 @@
+"""The plugin registry: readers, exporters and alphabets from manifests and entry points."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from importlib.metadata import EntryPoint
+
+import pytest
+
+from diviseme.console import main as diviseme
+from diviseme.errors import InputError
+from diviseme.registry import ENV, build_registry
+
+READER = '''"""Studio cue sheets: one 'label start end' line a phone, times in seconds."""
+from diviseme.readers.assemble import Label, assemble
+
+NAME = "cues"
+
+
+def read(path, *, alphabet="auto", unknown="error", **_):
+    labels = []
+    for n, line in enumerate(open(path, encoding="utf-8"), 1):
+        if line.strip():
+            label, start, end = line.split()
+            labels.append(Label(label, float(start), float(end), f"{path}:{n}"))
+    return assemble(labels, source=str(path), fmt=NAME, alphabet=alphabet, unknown=unknown)
+'''
+EXPORTER = '''"""Tab-separated AU weights."""
+
+
+def to_text(tracks):
+    rows = ["frame\\t" + "\\t".join(tracks.au_names)]
+    rows += [f"{f}\\t" + "\\t".join(f"{w:.4f}" for w in ws)
+             for f, ws in zip(tracks.frames, tracks.weights)]
+    return "\\n".join(rows) + "\\n"
+'''
+MANIFEST = {
+    "schema": "diviseme.PluginManifest.1",
+    "readers": [{"name": "cues", "module": "studio_formats.cues", "suffixes": [".cue"],
+                 "description": "studio cue sheet"}],
+    "exporters": [{"name": "tsv", "module": "studio_formats.tsv", "suffixes": [".tsv"],
+                   "description": "tab-separated weights"}],
+}
+CUES = "_ 0.0 0.2\np 0.2 0.3\nA: 0.3 0.6\nm 0.6 0.7\n_ 0.7 1.0\n"
+
+
+@pytest.fixture
+def studio_package(tmp_path):
+    """An installed distribution (dist-info with an entry point) and its package, in tmp_path."""
+    package = tmp_path / "site" / "studio_formats"
+    package.mkdir(parents=True)
+    (package / "__init__.py").write_text('"""Studio formats for diviseme."""\n')
+    (package / "cues.py").write_text(READER)
+    (package / "tsv.py").write_text(EXPORTER)
+    (package / "plugin_manifest.json").write_text(json.dumps(MANIFEST))
+    info = tmp_path / "site" / "studio_formats-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: studio-formats\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[diviseme.plugins]\nstudio = studio_formats\n")
+    return tmp_path / "site"
+
+
+def _run(site, *argv, cwd):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
+    env.pop(ENV, None)
+    return subprocess.run([sys.executable, "-m", "diviseme", *argv], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_when_a_package_registers_a_reader_and_an_exporter_then_tracks_uses_both(
+        studio_package, tmp_path):
+    (tmp_path / "line.cue").write_text(CUES)
+    done = _run(studio_package, "tracks", "line.cue", "-o", "line.tsv", "--start-frame", "1",
+                cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    rows = (tmp_path / "line.tsv").read_text().splitlines()
+    from diviseme.database import default_database
+
+    assert rows[0].split("\t") == ["frame", *default_database().au_names]
+    assert [r.split("\t")[0] for r in rows[1:]] == [str(f) for f in range(1, 26)]
+    first, last = rows[1].split("\t")[1:], rows[-1].split("\t")[1:]
+    assert all(float(w) == 0.0 for w in first + last)  # rest at both ends
+    assert max(float(w) for r in rows[1:] for w in r.split("\t")[1:]) > 0.5  # /A:/ opens
+
+
+def test_when_a_package_registers_formats_then_plugins_lists_them_with_their_origin(
+        studio_package, tmp_path):
+    done = _run(studio_package, "plugins", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    cues = next(line for line in done.stdout.splitlines() if line.strip().startswith("cues"))
+    assert ".cue" in cues and "studio_formats" in cues
+
+
+def _manifest(path, **kinds):
+    path.write_text(json.dumps({"schema": "diviseme.PluginManifest.1", **kinds}))
+    return str(path)
+
+
+def test_when_two_manifests_name_one_exporter_then_the_first_wins_and_the_other_is_reported(
+        tmp_path):
+    env = _manifest(tmp_path / "m.json", exporters=[
+        {"name": "csv", "module": "studio.csv", "suffixes": [".csv"]}])
+    reg = build_registry(env=env, entry_points=[])
+    assert reg.get("exporters", "csv").module == "studio.csv"
+    assert reg.get("exporters", "json").module == "diviseme.exporters.json_tracks"
+    assert any("'csv' is already registered by" in p and "first one is used" in p
+               for p in reg.problems)
+
+
+def test_when_a_plugin_fails_to_load_then_it_is_reported_and_skipped(tmp_path):
+    broken = EntryPoint("broken", "no_such_studio_package", "diviseme.plugins")
+    bad_json = tmp_path / "bad.json"
+    bad_json.write_text("{not json")
+    env = os.pathsep.join([str(bad_json), _manifest(tmp_path / "m.json", readers=[
+        {"name": "ghost", "module": "no_such_module.ghost", "suffixes": [".ghost"]}])])
+    reg = build_registry(env=env, entry_points=[broken])
+    assert any("entry point broken" in p and "ModuleNotFoundError" in p for p in reg.problems)
+    assert any(str(bad_json) in p and "cannot read the plugin manifest" in p for p in reg.problems)
+    assert "pho" in reg.names("readers")  # the built-ins still work
+    with pytest.raises(InputError, match="the reader 'ghost' cannot be loaded: ModuleNotFoundError"):
+        reg.get("readers", "ghost").load()
+
+
+def test_when_a_manifest_has_another_schema_then_it_is_skipped_naming_the_version(tmp_path):
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps({"schema": "diviseme.PluginManifest.7", "readers": []}))
+    reg = build_registry(env=str(path), entry_points=[])
+    assert any("this version reads diviseme.PluginManifest.1" in p for p in reg.problems)
+
+
+def test_when_plugins_finds_a_broken_manifest_then_it_says_so_and_exits_1(tmp_path, monkeypatch,
+                                                                          capsys):
+    from diviseme import registry
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("[]")
+    monkeypatch.setenv(ENV, str(bad))
+    registry.registry.cache_clear()
+    try:
+        assert diviseme(["plugins"]) == 1
+    finally:
+        monkeypatch.delenv(ENV)
+        registry.registry.cache_clear()
+    assert "a plugin manifest is a JSON object; skipped" in capsys.readouterr().err
+
+
+def test_the_docs_format_table_is_the_registrys(repo_root):
+    from diviseme.console.plugins import markdown_table
+
+    assert markdown_table("readers") in (repo_root / "docs" / "input-formats.md").read_text()
+
+
+def test_every_built_in_reader_names_itself_as_its_manifest_does_and_sniffs_shared_suffixes():
+    from diviseme.registry import registry
+
+    reg = registry()
+    for entry in reg.all("readers"):
+        assert entry.load().NAME == entry.name
+        if any(len(reg.by_suffix("readers", s)) > 1 for s in entry.suffixes):
+            assert callable(entry.load().looks_like), entry.name
