@@ -152,3 +152,26 @@ def _same_frame(a_path, b_path):
     for i, name in enumerate(names):
         ma, mb = float(abs(pa[..., i]).mean()), float(abs(pb[..., i]).mean())
         assert abs(ma - mb) <= max(0.1 * max(ma, mb), 0.01), (a_path.name, name, ma, mb)
+
+
+def test_when_the_rows_are_published_then_the_template_takes_their_ranges_from_the_records(
+        tmp_path, head, monkeypatch):
+    from diviseme.batch import openjd
+    from diviseme.batch.runner import run_batch
+
+    manifest = read_manifest(phoneme_manifest(tmp_path, 2, seconds=(1.0, 1.5), head=head))
+    out = tmp_path / "out"
+    assert run_batch(manifest, out, jobs=1).failed == 0
+    expected = [frame_range(row) for row in manifest.rows]
+
+    def no_source(row):  # the records alone must do
+        raise AssertionError(f"read the source of {row.id}")
+
+    monkeypatch.setattr(openjd, "frame_range", no_source)
+    template = job_template(manifest, tmp_path / "job.yaml", out, render=True, chunk=1000)
+    render = next(s for s in template["steps"] if s["name"] == "render")
+    frames = render["parameterSpace"]["taskParameterDefinitions"][1]["range"]
+    assert frames == [f"{a}-{b}" for a, b in expected]
+    (out / manifest.rows[0].id / "row.json").write_text("{}")  # no longer current
+    with pytest.raises(AssertionError, match="read the source of"):
+        job_template(manifest, tmp_path / "job.yaml", out, render=True, chunk=1000)

@@ -205,11 +205,16 @@ def test_when_the_rate_is_50_over_3_then_the_speech_data_reads_it_back_exactly(t
 
 
 @pytest.mark.slow
-def test_when_fps_is_50_over_3_then_the_exr_metadata_says_50_over_3(tmp_path, repo_root):
+def test_when_fps_is_50_over_3_then_the_exr_metadata_says_50_over_3_from_one_opened_stage(tmp_path, repo_root,
+                                                                     monkeypatch):
     pytest.importorskip("mitsuba")
     from usd_test_heads import au_head
 
-    from diviseme.render import exr
+    from diviseme.render import exr, scene
+
+    opened = []
+    real_open = scene.open_usd
+    monkeypatch.setattr(scene, "open_usd", lambda path: opened.append(path) or real_open(path))
 
     head = au_head(tmp_path / "head.usda")
     line = repo_root / "sample_stages" / "batch" / "lines" / "hello.json"
@@ -222,6 +227,7 @@ def test_when_fps_is_50_over_3_then_the_exr_metadata_says_50_over_3(tmp_path, re
     header = exr.read_header(out / "line.1002.exr")
     assert tuple(int(v) for v in header["framesPerSecond"]) == (50, 3)
     assert header["fps"] == "50/3"
+    assert len(opened) == 1  # the stage is opened once a render
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..framerate import parse_frame_range
 from .manifest import Manifest
-from .row import frame_range
+from .row import frame_range, generate_hash, read_record
 
 SPEC = "jobtemplate-2023-09"
 #: OpenJD refuses a list-form task parameter range longer than this
@@ -30,7 +30,20 @@ def chunks(frames: list[int], size: int) -> list[str]:
     return [frame_text(frames[i:i + size]) for i in range(0, len(frames), size)]
 
 
-def render_tasks(manifest: Manifest, frames: str | None, chunk: int) -> list[tuple[str, str]]:
+def row_frames(row, outdir: Path | None) -> tuple[int, int]:
+    """A row's first and last frame: from its published record when that is current (no
+    synthesis, alignment or generator runs), else from its source alone."""
+    if outdir is not None:
+        record = read_record(Path(outdir) / row.id)
+        if record is not None and record.get("hash") == generate_hash(row, Path(outdir)) \
+                and isinstance(record.get("frames"), list) and len(record["frames"]) == 2:
+            first, last = record["frames"]
+            return int(first), int(last)
+    return frame_range(row)
+
+
+def render_tasks(manifest: Manifest, frames: str | None, chunk: int,
+                 outdir: Path | None = None) -> list[tuple[str, str]]:
     """(row id, frame chunk) pairs; each row's own range unless ``frames`` names one for all."""
     if chunk < 1:
         raise InputError(f"--chunk {chunk}: a chunk holds 1 frame or more")
@@ -38,7 +51,7 @@ def render_tasks(manifest: Manifest, frames: str | None, chunk: int) -> list[tup
     tasks = []
     for row in manifest.rows:
         if fixed is None:
-            first, last = frame_range(row)
+            first, last = row_frames(row, outdir)
             own = list(range(first, last + 1))
         else:
             own = fixed
@@ -99,7 +112,7 @@ def job_template(manifest: Manifest, template_path: Path, outdir: Path, *, rende
     generate["script"] = _action(generate_args)
     steps = [generate]
     if render:
-        pairs = render_tasks(manifest, frames, chunk)
+        pairs = render_tasks(manifest, frames, chunk, outdir)
         groups = _split(pairs)
         render_names = [_named("render", len(groups), i) for i in range(len(groups))]
         for name, group in zip(render_names, groups):
