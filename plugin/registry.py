@@ -125,7 +125,7 @@ def _entry(kind: str, item: dict, origin: str, folder: Path | None) -> Entry:
                  description=str(item.get("description", "")))
 
 
-def _read_manifest(path: Path, reg: Registry) -> None:
+def _read_manifest(path: Path, reg: Registry, origin: str | None = None) -> None:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
@@ -135,7 +135,7 @@ def _read_manifest(path: Path, reg: Registry) -> None:
     if not isinstance(doc, dict):
         reg.problems.append(f"{path}: a plugin manifest is a JSON object; skipped")
         return
-    reg.add_manifest(doc, str(path), path.parent)
+    reg.add_manifest(doc, origin or str(path), path.parent)
 
 
 def _entry_point_manifests(reg: Registry, entry_points=None) -> None:
@@ -155,7 +155,7 @@ def _entry_point_manifests(reg: Registry, entry_points=None) -> None:
         if not path.is_file():
             reg.problems.append(f"{origin}: no {MANIFEST_NAME} in {folder}; skipped")
             continue
-        _read_manifest(path, reg)
+        _read_manifest(path, reg, f"{origin}: {path}")
 
 
 def build_registry(env: str | None = None, entry_points=None, builtins: bool = True) -> Registry:

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
+import tomllib
 from importlib.metadata import EntryPoint
+from pathlib import Path
 
 import pytest
 
@@ -14,52 +17,34 @@ from diviseme.console import main as diviseme
 from diviseme.errors import InputError
 from diviseme.registry import ENV, build_registry
 
-READER = '''"""Studio cue sheets: one 'label start end' line a phone, times in seconds."""
-from diviseme.readers.assemble import Label, assemble
-
-NAME = "cues"
+GUIDE = Path(__file__).resolve().parent.parent / "docs" / "add-a-format.md"
 
 
-def read(path, *, alphabet="auto", unknown="error", **_):
-    labels = []
-    for n, line in enumerate(open(path, encoding="utf-8"), 1):
-        if line.strip():
-            label, start, end = line.split()
-            labels.append(Label(label, float(start), float(end), f"{path}:{n}"))
-    return assemble(labels, source=str(path), fmt=NAME, alphabet=alphabet, unknown=unknown)
-'''
-EXPORTER = '''"""Tab-separated AU weights."""
+def _guide_blocks(kind: str) -> list[str]:
+    """The ``kind`` code blocks of docs/add-a-format.md, in order: the test installs them."""
+    return re.findall(rf"```{kind}\n(.*?)```", GUIDE.read_text(encoding="utf-8"), re.S)
 
 
-def to_text(tracks):
-    rows = ["frame\\t" + "\\t".join(tracks.au_names)]
-    rows += [f"{f}\\t" + "\\t".join(f"{w:.4f}" for w in ws)
-             for f, ws in zip(tracks.frames, tracks.weights)]
-    return "\\n".join(rows) + "\\n"
-'''
-MANIFEST = {
-    "schema": "diviseme.PluginManifest.1",
-    "readers": [{"name": "cues", "module": "studio_formats.cues", "suffixes": [".cue"],
-                 "description": "studio cue sheet"}],
-    "exporters": [{"name": "tsv", "module": "studio_formats.tsv", "suffixes": [".tsv"],
-                   "description": "tab-separated weights"}],
-}
 CUES = "_ 0.0 0.2\np 0.2 0.3\nA: 0.3 0.6\nm 0.6 0.7\n_ 0.7 1.0\n"
 
 
 @pytest.fixture
 def studio_package(tmp_path):
     """An installed distribution (dist-info with an entry point) and its package, in tmp_path."""
-    package = tmp_path / "site" / "studio_formats"
+    reader, exporter = _guide_blocks("python")
+    manifest = json.loads(_guide_blocks("json")[0])
+    package = tmp_path / "site" / "studio_lipsync"
     package.mkdir(parents=True)
     (package / "__init__.py").write_text('"""Studio formats for diviseme."""\n')
-    (package / "cues.py").write_text(READER)
-    (package / "tsv.py").write_text(EXPORTER)
-    (package / "plugin_manifest.json").write_text(json.dumps(MANIFEST))
-    info = tmp_path / "site" / "studio_formats-1.0.dist-info"
+    (package / "cues.py").write_text(reader)
+    (package / "tsv.py").write_text(exporter)
+    (package / "plugin_manifest.json").write_text(json.dumps(manifest))
+    points = tomllib.loads(_guide_blocks("toml")[0])["project"]["entry-points"]
+    entry = "\n".join(f"{k} = {v}" for k, v in points["diviseme.plugins"].items())
+    info = tmp_path / "site" / "studio_lipsync-1.0.dist-info"
     info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: studio-formats\nVersion: 1.0\n")
-    (info / "entry_points.txt").write_text("[diviseme.plugins]\nstudio = studio_formats\n")
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: studio-lipsync\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(f"[diviseme.plugins]\n{entry}\n")
     return tmp_path / "site"
 
 
@@ -91,7 +76,7 @@ def test_when_a_package_registers_formats_then_plugins_lists_them_with_their_ori
     done = _run(studio_package, "plugins", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     cues = next(line for line in done.stdout.splitlines() if line.strip().startswith("cues"))
-    assert ".cue" in cues and "studio_formats" in cues
+    assert ".cue" in cues and "entry point studio (studio_lipsync)" in cues
 
 
 def _manifest(path, **kinds):

@@ -1,0 +1,59 @@
+"""A manifest row as shot settings: every column onto its field, checked before anything runs."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import pytest
+from batch_fixtures import tiny_head
+
+from diviseme.batch.manifest import read_manifest
+from diviseme.errors import ManifestError
+
+
+@pytest.fixture
+def line(repo_root):
+    return repo_root / "sample_stages" / "batch" / "lines" / "hello.json"
+
+
+def _manifest(tmp_path, header: str, row: str):
+    path = tmp_path / "manifest.csv"
+    path.write_text(f"{header}\n{row}\n")
+    return path
+
+
+def test_when_a_row_sets_living_head_columns_then_its_settings_hold_them(tmp_path, line):
+    head = tiny_head(tmp_path / "head.usda")
+    path = _manifest(tmp_path, "id,phonemes,head,fps,seed,blinks,brows,expressiveness,camera",
+                     f"a,{line},{head},23.976,5,no,off,0.5,false")
+    settings = read_manifest(path).rows[0].settings()
+    h = settings.living_head
+    assert (h.seed, h.blinks, h.brows, h.expressiveness) == (5, False, False, 0.5)
+    assert settings.fps == Fraction(24000, 1001) and settings.camera is False
+    assert settings.source.kind == "phonemes" and settings.source.path == str(line)
+    assert settings.head == str(head.resolve())
+
+
+def test_when_a_text_row_is_read_then_its_wav_keeps_the_native_rate_unless_asked(tmp_path):
+    path = _manifest(tmp_path, "id,text,voice,audio_rate", "a,Hello there.,en-gb,\n"
+                     "b,Hello again.,en,48000")
+    rows = read_manifest(path).rows
+    assert rows[0].settings().source.audio_rate == "native"
+    assert rows[0].settings().source.voice == "en-gb"
+    assert rows[1].settings().source.audio_rate == "48000"
+
+
+@pytest.mark.parametrize("header, cells, problem", [
+    ("seed", "x", "seed 'x' is not a whole number"),
+    ("blinks", "maybe", "blinks 'maybe' is not one of true, false"),
+    ("expressiveness", "lots", "expressiveness 'lots' is not a number"),
+    ("seed", "-3", "seed -3: must be 0 or more"),
+    ("min_confidence", "0.5", "min_confidence is only used with audio rows"),
+])
+def test_when_a_setting_column_is_bad_then_the_manifest_names_the_row_and_the_column(
+        tmp_path, line, header, cells, problem):
+    path = _manifest(tmp_path, f"id,phonemes,{header}", f"a,{line},{cells}")
+    with pytest.raises(ManifestError) as caught:
+        read_manifest(path)
+    assert any(p.startswith("row 1 (line 2) id 'a': ") and problem in p
+               for p in caught.value.problems), caught.value.problems
