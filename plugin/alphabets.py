@@ -20,8 +20,9 @@ __all__ = ["ALPHABETS", "Alphabet", "get_alphabet", "detect_alphabet", "explain_
 ALPHABETS = tuple(registry().names("alphabets"))
 
 #: When two alphabets know equally many symbols, the earlier one wins (SAMPA is the
-#: internal alphabet, so a file that is valid SAMPA is read unchanged).
-_PRIORITY = ALPHABETS
+#: internal alphabet, so a file that is valid SAMPA is read unchanged); the built-in
+#: tables come before those a plugin registers.
+_PRIORITY = tuple(sorted(ALPHABETS, key=lambda n: not registry().get("alphabets", n).builtin))
 
 Parts = tuple[tuple[str, int | None], ...]
 

@@ -44,6 +44,11 @@ class Entry:
     description: str = ""
     table: Path | None = None  # alphabets: the diviseme.Alphabet file
 
+    @property
+    def builtin(self) -> bool:
+        """Whether diviseme's own manifest registered it."""
+        return self.origin == str(data_path("plugins.json"))
+
     def load(self):
         """The entry's module, imported; InputError naming the plugin when it cannot be."""
         try:

@@ -146,3 +146,22 @@ def test_every_built_in_reader_names_itself_as_its_manifest_does_and_sniffs_shar
         assert entry.load().NAME == entry.name
         if any(len(reg.by_suffix("readers", s)) > 1 for s in entry.suffixes):
             assert callable(entry.load().looks_like), entry.name
+
+
+def test_when_a_manifest_registers_an_alphabet_then_readers_map_and_detect_it(tmp_path):
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    (tables / "studio.json").write_text(json.dumps({
+        "schema": "diviseme.Alphabet.1", "name": "studio", "title": "studio phones",
+        "pauses": ["SIL"], "map": {"PEE": "p", "AAH": "A:", "EMM": "m", "OOH": "u:"}}))
+    manifest = _manifest(tmp_path / "m.json", alphabets=[{"name": "studio",
+                                                          "table": "tables/studio.json"}])
+    (tmp_path / "line.pho").write_text("SIL 200\nPEE 80\nAAH 250\nEMM 90\nOOH 200\nSIL 200\n")
+    env = dict(os.environ, **{ENV: manifest})
+    done = subprocess.run([sys.executable, "-m", "diviseme", "tracks", "line.pho", "-o",
+                           "line.json"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "alphabet: detected studio (studio knows 4 of 4 phone labels" in done.stderr
+    phonemes = json.loads((tmp_path / "line.json").read_text())["phonemes"]
+    assert [p["symbol"] for p in phonemes] == ["_", "p", "A:", "m", "u:", "_"]

@@ -68,7 +68,7 @@ def living_head_from_args(args: argparse.Namespace) -> LivingHead:
     for name, section in flat_fields().items():
         if section == "living_head" and (value := _value(args, name)) is not _ABSENT:
             values["enabled" if name == "motion" else name] = value
-    head = build_section(LivingHead, values)
+    head = _as_flags(build_section, LivingHead, values)
     if getattr(args, "motion", None) is False:
         from dataclasses import fields
 
@@ -91,4 +91,18 @@ def settings_from_args(args: argparse.Namespace, source: Source) -> ShotSettings
             values[name] = value
     values["source"] = source
     values["living_head"] = living_head_from_args(args)
-    return ShotSettings.from_flat(values)
+    return _as_flags(ShotSettings.from_flat, values)
+
+
+def _as_flags(build, *arguments):
+    """``build(*arguments)``, its message naming the flag (--seed) where it names a field."""
+    from ..errors import InputError
+
+    try:
+        return build(*arguments)
+    except InputError as exc:
+        first, _, rest = exc.message.partition(" ")
+        name = first.rsplit(".", 1)[-1]
+        if name not in flat_fields():
+            raise
+        raise UsageError(f"--{name.replace('_', '-')} {rest}") from None

@@ -33,7 +33,8 @@ class Source:
     """Where the timed phonemes come from: a phoneme file, a line to speak, or a recording.
 
     ``kind`` is ``phonemes`` (``path`` is the phoneme file), ``text`` (``text`` is spoken
-    with eSpeak NG) or ``audio`` (``path`` is the recording, ``text`` its transcript).
+    with eSpeak NG; ``path``, if given, names the file it was read from in messages) or
+    ``audio`` (``path`` is the recording, ``text`` its transcript).
     """
 
     kind: str = "phonemes"
@@ -164,7 +165,11 @@ class ShotSettings:
             if section is None:
                 raise InputError(f"unknown setting {name!r}; known: "
                                  f"{', '.join(sorted(flat_fields()))}", where)
-            (doc[section] if section else doc)[_field_name(name)] = value
+            holder = doc[section] if section else doc
+            if not isinstance(holder, dict):
+                raise InputError(f"{name} is given both on its own and in a whole {section}",
+                                 where)
+            holder[_field_name(name)] = value
         return cls.from_dict(doc, where)
 
     def flat(self) -> dict[str, object]:
