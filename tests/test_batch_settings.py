@@ -57,3 +57,12 @@ def test_when_a_setting_column_is_bad_then_the_manifest_names_the_row_and_the_co
         read_manifest(path)
     assert any(p.startswith("row 1 (line 2) id 'a': ") and problem in p
                for p in caught.value.problems), caught.value.problems
+
+
+def test_when_a_text_rows_audio_rate_is_bad_then_the_manifest_refuses_it_before_speaking(
+        tmp_path):
+    path = _manifest(tmp_path, "id,text,audio_rate", "a,Hello.,7")
+    with pytest.raises(ManifestError) as caught:
+        read_manifest(path)
+    assert caught.value.problems == [
+        "row 1 (line 2) id 'a': audio_rate '7': give a rate from 8000 to 192000 Hz or 'native'"]

@@ -142,3 +142,14 @@ def test_every_option_of_a_shot_command_is_a_setting_or_says_where_its_output_go
     unmapped = [a.dest for a in parser._actions if a.dest not in outputs
                 and a.dest not in names and a.dest.removeprefix("no_") not in names]
     assert unmapped == []
+
+
+@pytest.mark.parametrize("fps", ["24", "23.976", "50/3", "30000/1001"])
+def test_when_only_the_source_is_read_then_the_frame_range_is_the_generators(repo_root, fps):
+    from diviseme.pipeline import frame_range, make_tracks, read_source
+
+    for line in sorted((repo_root / "sample_stages" / "batch" / "lines").glob("*.[jp]*")):
+        settings = ShotSettings(Source("phonemes", str(line)), fps=fps, start_frame=7)
+        tracks = make_tracks(settings, read_source(settings).utterance)
+        assert frame_range(settings) == (tracks.start_frame, tracks.end_frame) == \
+            (7, 7 + len(tracks.times) - 1), line.name

@@ -14,6 +14,7 @@ import json
 import typing
 from dataclasses import dataclass, field, fields, replace
 from fractions import Fraction
+from functools import cache
 
 from ..errors import InputError
 from ..framerate import parse_fps
@@ -103,6 +104,10 @@ class ShotSettings:
                              f"{'phoneme file' if s.kind == 'phonemes' else 'recording'})")
         if s.kind == "audio" and s.text is None:
             raise InputError("an audio source needs its transcript (source.text)")
+        if str(s.audio_rate).strip().lower() != "native" and not (
+                str(s.audio_rate).strip().isdigit() and 8000 <= int(s.audio_rate) <= 192000):
+            raise InputError(f"audio_rate {s.audio_rate!r}: give a rate from 8000 to 192000 Hz "
+                             "or 'native'")
         if s.bits not in (16, 24):
             raise InputError(f"source.bits {s.bits}: use 16 or 24")
         if s.min_confidence is not None and not 0.0 <= s.min_confidence <= 1.0:
@@ -161,10 +166,10 @@ class ShotSettings:
             if name in ("source", "living_head"):  # a whole section, already built
                 doc[name] = value
                 continue
-            section = flat_fields().get(name)
+            section = _flat_fields().get(name)
             if section is None:
                 raise InputError(f"unknown setting {name!r}; known: "
-                                 f"{', '.join(sorted(flat_fields()))}", where)
+                                 f"{', '.join(sorted(_flat_fields()))}", where)
             holder = doc[section] if section else doc
             if not isinstance(holder, dict):
                 raise InputError(f"{name} is given both on its own and in a whole {section}",
@@ -175,7 +180,7 @@ class ShotSettings:
     def flat(self) -> dict[str, object]:
         """The settings under their flat names (the inverse of :meth:`from_flat`)."""
         out: dict[str, object] = {}
-        for name, section in flat_fields().items():
+        for name, section in _flat_fields().items():
             holder = getattr(self, section) if section else self
             out[name] = getattr(holder, _field_name(name))
         return out
@@ -196,6 +201,11 @@ _FLAT_ALIASES = {"source.kind": "kind", "source.path": "path", "source.text": "s
 
 def flat_fields() -> dict[str, str]:
     """Flat name -> section ('' for ShotSettings itself, 'source' or 'living_head')."""
+    return dict(_flat_fields())
+
+
+@cache
+def _flat_fields() -> dict[str, str]:
     out = {}
     for f in fields(ShotSettings):
         if f.name in ("source", "living_head"):
@@ -209,9 +219,9 @@ def flat_fields() -> dict[str, str]:
 
 def flat_type(flat_name: str) -> type:
     """The value type of the setting with this flat name (bool, int, float, str, Fraction)."""
-    section = flat_fields()[flat_name]
+    section = _flat_fields()[flat_name]
     cls = {"": ShotSettings, "source": Source, "living_head": LivingHead}[section]
-    hint = typing.get_type_hints(cls)[_field_name(flat_name)]
+    hint = _hints(cls)[_field_name(flat_name)]
     return next((a for a in typing.get_args(hint) if a is not type(None)), hint)
 
 
@@ -243,12 +253,19 @@ def parse_bool(value: object, name: str = "value") -> bool:
     raise InputError(f"{name} {value!r}: use true or false")
 
 
+@cache
+def _hints(cls) -> dict:
+    """Field name -> type of a settings dataclass, in field order."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in fields(cls)}
+
+
 def _typed(cls, doc: dict, prefix: str) -> dict:
     """``doc``'s values checked and converted to the field types of dataclass ``cls``."""
     if not isinstance(doc, dict):
         raise InputError(f"{prefix.rstrip('.') or 'settings'} must be a JSON object")
-    hints = typing.get_type_hints(cls)
-    known = {f.name for f in fields(cls)}
+    hints = _hints(cls)
+    known = hints.keys()
     extra = sorted(set(doc) - known)
     if extra:
         raise InputError(f"unknown setting{'s' if len(extra) > 1 else ''} "

@@ -133,15 +133,9 @@ def _check_outputs(settings: ShotSettings, wav: Path | None, alignment_file: Pat
 
 
 def _wav_rate(value: str, native: int) -> int:
-    if str(value).strip().lower() == "native":
-        return native
-    try:
-        rate = int(value)
-    except ValueError:
-        rate = 0
-    if not 8000 <= rate <= 192000:
-        raise UsageError(f"--audio-rate {value!r}: give a rate from 8000 to 192000 Hz or 'native'")
-    return rate
+    """The WAV's sample rate: eSpeak NG's own for 'native', else the number (checked by
+    ShotSettings)."""
+    return native if str(value).strip().lower() == "native" else int(value)
 
 
 def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
@@ -162,8 +156,6 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
     wav_path = (Path(wav) if wav else shot.with_suffix(".wav")) if s.kind == "text" else None
     grid = Path(alignment_file) if alignment_file else None
     _check_outputs(settings, wav_path, grid)
-    if s.kind == "text":
-        _wav_rate(s.audio_rate, 8000)  # a bad rate fails before eSpeak runs
     spoken = read_source(settings, log, where)
     tracks = make_tracks(settings, spoken.utterance)
     text = settings.text
