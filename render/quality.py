@@ -63,6 +63,16 @@ def resolve(name: str) -> Preset:
     return known[name]
 
 
+def sample_settings(quality: str | None, spp: int | None,
+                    denoise: bool | None) -> tuple[int, bool]:
+    """Samples per pixel and denoising: the preset's, each overridden when given; without
+    a preset 64 spp, undenoised unless asked."""
+    if quality is None:
+        return (64 if spp is None else spp), bool(denoise)
+    preset = resolve(quality)
+    return (preset.spp if spp is None else spp), (preset.denoise if denoise is None else denoise)
+
+
 # -- the measure -----------------------------------------------------------------------------
 
 BACKDROP = np.array(REVIEW_BACKDROP, dtype=np.float64)  # what the proxies put behind alpha

@@ -9,9 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from diviseme.console.render import sample_settings
 from diviseme.errors import DatabaseError, InputError
-from diviseme.render.quality import PRESETS_PATH, face_ssim, presets, resolve, ssim_map
+from diviseme.render.quality import (
+    PRESETS_PATH,
+    face_ssim,
+    presets,
+    resolve,
+    sample_settings,
+    ssim_map,
+)
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "render-review.md"
 
