@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -89,3 +91,47 @@ def provisional(path: Path) -> Iterator[None]:
     if backup is not None:
         with contextlib.suppress(OSError):
             backup.unlink()
+
+
+def is_link(path: Path) -> bool:
+    """True for a symbolic link, dangling or not (never follows it)."""
+    try:
+        return stat.S_ISLNK(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def refuse_links(root: Path, path: Path, what: str = "path") -> None:
+    """Raise unless every component of ``path`` below ``root`` is a real folder or file."""
+    root, path = Path(root), Path(path)
+    current = root
+    for part in path.relative_to(root).parts:
+        current = current / part
+        if is_link(current):
+            raise DivisemeError(f"{what} is a symbolic link to {os.readlink(current)!r}; diviseme "
+                                "never writes or deletes through a link (remove the link)",
+                                str(current))
+
+
+def remove_tree(path: Path) -> None:
+    """Remove a folder or file without ever following a link: a link is unlinked, not its target."""
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return
+    if stat.S_ISDIR(mode):
+        shutil.rmtree(path, ignore_errors=True)  # fd-based on Linux: links inside are unlinked
+    else:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def regular_files(folder: Path) -> Iterator[Path]:
+    """Every regular file under ``folder`` in sorted order; links and their targets are skipped."""
+    for top, dirs, files in os.walk(folder, followlinks=False):
+        dirs.sort()
+        for name in sorted(files):
+            path = Path(top) / name
+            with contextlib.suppress(OSError):
+                if stat.S_ISREG(os.lstat(path).st_mode):
+                    yield path

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import errno
+
 __all__ = [
     "DivisemeError",
     "InputError",
@@ -12,6 +14,8 @@ __all__ = [
     "SpeechError",
     "ManifestError",
     "UsageError",
+    "SystemFailure",
+    "describe_os_error",
 ]
 
 
@@ -60,3 +64,42 @@ class ManifestError(DivisemeError):
 
 class UsageError(DivisemeError):
     """Command-line options that do not go together."""
+
+
+class SystemFailure(DivisemeError):
+    """The system refused a read or write: a full disk, a read-only folder, no permission."""
+
+    @classmethod
+    def from_os_error(cls, exc: OSError, where: str | None = None) -> SystemFailure:
+        return cls(describe_os_error(exc), where or _filename(exc))
+
+
+#: what each environmental failure means for the user, by errno
+_MEANINGS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "the file system is read-only",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EISDIR: "a folder stands where a file is wanted",
+    errno.ENOTDIR: "a file stands where a folder is wanted",
+    errno.ENAMETOOLONG: "the file name is too long",
+    errno.ENOENT: "no such file or folder",
+    errno.EEXIST: "it already exists",
+    errno.ELOOP: "too many symbolic links (or a link where none is allowed)",
+    errno.EMFILE: "too many open files",
+    errno.EIO: "input/output error",
+}
+
+
+def _filename(exc: OSError) -> str | None:
+    name = exc.filename if exc.filename is not None else exc.filename2
+    return None if name is None else str(name)
+
+
+def describe_os_error(exc: OSError) -> str:
+    """One phrase for an OSError: its meaning and errno name, e.g. 'no space left ... (ENOSPC)'."""
+    code = exc.errno
+    name = errno.errorcode.get(code, "") if code is not None else ""
+    meaning = _MEANINGS.get(code) or (exc.strerror or str(exc) or exc.__class__.__name__)
+    return f"{meaning} ({name})" if name else meaning

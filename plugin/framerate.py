@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from fractions import Fraction
 
+from .bounds import MAX_FRAME, MAX_FRAMES, MIN_FRAME, check_fps
 from .errors import InputError
+
+_INT = re.compile(r"[+-]?[0-9]{1,20}")
+_RATE = re.compile(r"[+-]?[0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?(?:/[0-9]+)?|\.[0-9]+")
 
 # NTSC-family rates are written as decimals but mean n*1000/1001.
 _NTSC = {
@@ -29,6 +34,8 @@ def parse_fps(value: str | float | int | Fraction) -> Fraction:
             fps = _NTSC[text]
         else:
             try:
+                if not _RATE.fullmatch(text):
+                    raise ValueError(text)
                 fps = Fraction(text)
             except (ValueError, ZeroDivisionError):
                 raise InputError(
@@ -40,9 +47,7 @@ def parse_fps(value: str | float | int | Fraction) -> Fraction:
                     if abs(float(fps) - float(ntsc)) < 5e-4:
                         fps = ntsc
                         break
-    if fps <= 0 or fps > 1000:
-        raise InputError(f"frame rate {value!r} must be between 0 and 1000 frames a second")
-    return fps
+    return check_fps(fps, repr(value) if isinstance(value, str) else value)
 
 
 def format_fps(fps: Fraction) -> str:
@@ -52,6 +57,12 @@ def format_fps(fps: Fraction) -> str:
     if fps.denominator == 1001:
         return f"{float(fps):.3f}".rstrip("0").rstrip(".")
     return f"{float(fps):g}"
+
+
+def _frame(text: str) -> int:
+    if not _INT.fullmatch(text.strip()):
+        raise ValueError(text)
+    return int(text)
 
 
 def parse_frame_range(text: str) -> list[int]:
@@ -65,23 +76,25 @@ def parse_frame_range(text: str) -> list[int]:
         body = part
         if "x" in part[1:]:
             body, _, step_text = part.partition("x")
-            try:
-                step = int(step_text)
-            except ValueError:
-                step = 0
+            step = int(step_text) if _INT.fullmatch(step_text.strip()) else 0
             if step <= 0:
                 raise InputError(f"bad step in frame range part {part!r}; use e.g. 1001-1072x2")
         try:
             if "-" in body[1:]:
                 idx = body.index("-", 1)
-                first, last = int(body[:idx]), int(body[idx + 1 :])
+                first, last = _frame(body[:idx]), _frame(body[idx + 1 :])
             else:
-                first = last = int(body)
+                first = last = _frame(body)
         except ValueError:
             raise InputError(
                 f"cannot read frame range part {part!r}; use e.g. 1001-1072, 1001-1072x2 or 1001,1010"
             ) from None
         if last < first:
             raise InputError(f"frame range part {part!r} ends before it starts")
+        if not (MIN_FRAME <= first and last <= MAX_FRAME):
+            raise InputError(f"frame range part {part!r} lies outside USD's int range "
+                             f"[{MIN_FRAME}, {MAX_FRAME}]")
+        if (last - first) // step + 1 + len(frames) > MAX_FRAMES:
+            raise InputError(f"frame range {text!r} names more than {MAX_FRAMES} frames")
         frames.extend(range(first, last + 1, step))
     return sorted(set(frames))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+from .bounds import check_frames, check_time
 from .database import Database, default_database
 from .errors import InputError
 from .framerate import parse_fps
@@ -29,6 +30,8 @@ def generate(
     fps = parse_fps(fps)
     db = database or default_database()
     table = table or default_viseme_table()
+    check_time(utterance.end, "the utterance's end", utterance.source or None)
+    check_frames(int(start_frame), int(utterance.end * fps) + 2)
     times = frame_times(utterance.end, fps)
     if method == "diviseme":
         marks = diviseme_method.landmarks(utterance, db, table, parameters)

@@ -6,6 +6,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
+from .bounds import check_time
 from .errors import InputError, UnknownPhonemeError
 from .phonemes import PAUSE, PhonemeSet, default_phoneme_set
 
@@ -133,6 +134,7 @@ def build(
         where = phone.where or source or None
         if not (math.isfinite(phone.start) and math.isfinite(phone.end)):
             raise InputError(f"phoneme {phone.label or phone.symbol!r} has a non-finite time", where)
+        check_time(phone.end, f"phoneme {phone.label or phone.symbol!r} ends at", where)
         if phone.start < 0:
             raise InputError(f"phoneme {phone.label or phone.symbol!r} starts before 0 s ({phone.start:g})", where)
         if phone.end - phone.start <= 0:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,8 @@ ONLY_FOR = {"voice": "text", "transcript": "audio", "format": "phonemes",
             "alphabet": "phonemes", "tier": "phonemes"}
 #: names written in OUTDIR beside the row folders
 RESERVED_IDS = {"report.json"}
+#: the reports of sharded runs share OUTDIR with the row folders
+RESERVED_ID_PATTERN = re.compile(r"report\.shard-\d+-of-\d+\.json", re.IGNORECASE)
 ID_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")
 
@@ -184,12 +187,18 @@ def _json_rows(text: str, problems: list[str]) -> tuple[list[tuple[int, str, dic
     except json.JSONDecodeError as exc:
         problems.append(f"line {exc.lineno}: not valid JSON ({exc.msg})")
         return [], {}
+    except (ValueError, RecursionError) as exc:  # a huge integer, absurd nesting
+        problems.append(f"not usable JSON ({exc.__class__.__name__}: nested too deeply or a "
+                        "number too long)")
+        return [], {}
     defaults: dict = {}
     if isinstance(data, dict):
         tag = str(data.get("schema", ""))
         name, _, version = tag.rpartition(".")
-        if name != SCHEMA or not version.isdigit():
-            problems.append(f"schema is {tag!r}; expected '{SCHEMA}.1'")
+        if name != SCHEMA or version != "1":
+            known = "newer than this diviseme reads" if name == SCHEMA and version.isascii() \
+                and version.isdigit() else "not a batch manifest schema"
+            problems.append(f"schema is {tag!r} ({known}); expected '{SCHEMA}.1'")
         defaults = data.get("defaults", {})
         if not isinstance(defaults, dict):
             problems.append("'defaults' must be an object of column: value")
@@ -212,7 +221,8 @@ def _json_rows(text: str, problems: list[str]) -> tuple[list[tuple[int, str, dic
             if key not in COLUMNS:
                 problems.append(f"{where}: unknown column {key!r}; columns are {', '.join(COLUMNS)}")
             elif (text_value := _scalar(value)) is None:
-                problems.append(f"{where}: {key} must be a string or a number, not {type(value).__name__}")
+                problems.append(f"{where}: {key} must be a string or a finite number (valid Unicode "
+                                f"text), not {type(value).__name__} {str(value)[:40]!r}")
             else:
                 values[key] = text_value
         rows.append((n, where, values))
@@ -222,7 +232,20 @@ def _json_rows(text: str, problems: list[str]) -> tuple[list[tuple[int, str, dic
 def _scalar(value) -> str | None:
     if isinstance(value, bool) or not isinstance(value, str | int | float):
         return None
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, str) and not _encodable(value):
+        return None
     return value.strip() if isinstance(value, str) else str(value)
+
+
+def _encodable(text: str) -> bool:
+    """False for a lone surrogate (JSON's \\ud800), which no file or USD string can hold."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _clean_defaults(values: dict, what: str, problems: list[str]) -> dict:
@@ -246,7 +269,8 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
     row_id = values.get("id", "")
     if not row_id:
         problems.append(f"{where}: missing id")
-    elif not ID_PATTERN.fullmatch(row_id) or row_id in RESERVED_IDS:
+    elif (not ID_PATTERN.fullmatch(row_id) or row_id.lower() in RESERVED_IDS
+          or RESERVED_ID_PATTERN.fullmatch(row_id)):
         problems.append(f"{where}: id {row_id!r} cannot name a folder in OUTDIR; use letters, digits, "
                         f"'.', '_' and '-' only, not starting with '.', at most 128 characters")
     else:
@@ -269,6 +293,9 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
     paths = {}
     for column, value in merged.items():
         kind_of = COLUMNS[column]
+        if "\x00" in value:
+            problems.append(f"{where}: {column} holds a NUL character")
+            continue
         if kind_of == "mapping" and _is_bundled_mapping(value):
             continue
         if kind_of in ("path", "mapping"):
@@ -279,7 +306,7 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
             paths[column] = target.resolve()
         elif kind_of == "choice" and value not in CHOICES[column]:
             problems.append(f"{where}: {column} {value!r} is not one of {', '.join(CHOICES[column])}")
-        elif kind_of == "int" and not re.fullmatch(r"[+-]?\d{1,9}", value):
+        elif kind_of == "int" and not re.fullmatch(r"[+-]?[0-9]{1,9}", value):
             problems.append(f"{where}: {column} {value!r} is not a whole number")
         elif kind_of == "fps":
             try:

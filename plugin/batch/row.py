@@ -6,13 +6,13 @@ import hashlib
 import json
 import os
 import secrets
-import shutil
+import stat
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .. import __version__
-from ..atomic import write_text
+from ..atomic import is_link, refuse_links, regular_files, remove_tree, write_text
 from ..errors import DivisemeError
 from . import stages
 from .manifest import Row
@@ -80,6 +80,8 @@ def _digest(doc: dict) -> str:
 
 
 def read_record(folder: Path) -> dict | None:
+    if is_link(folder) or is_link(folder / RECORD):
+        return None
     try:
         data = json.loads((folder / RECORD).read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -101,7 +103,8 @@ def why_stale(folder: Path, gen_hash: str, options: Options) -> str | None:
         return "not rendered with these settings"
     for name, size in (record.get("outputs") or {}).items():
         try:
-            if (folder / name).stat().st_size != size:
+            info = os.lstat(folder / name)
+            if not stat.S_ISREG(info.st_mode) or info.st_size != size:
                 return f"output {name} changed"
         except OSError:
             return f"output {name} missing"
@@ -115,6 +118,7 @@ def build_row(row: Row, outdir: Path, options: Options, gen_hash: str) -> dict:
               "worker": os.getpid(), "frames": None}
     final = outdir / row.id
     try:
+        _check_row_folder(outdir, final)
         _clear_leftovers(outdir, row.id)
         record = read_record(final)
         if why_stale(final, gen_hash, replace(options, render=False)) is not None:
@@ -128,6 +132,16 @@ def build_row(row: Row, outdir: Path, options: Options, gen_hash: str) -> dict:
         result["error"] = _message(exc)
     result["seconds"] = round(time.perf_counter() - started, 4)
     return result
+
+
+def _check_row_folder(outdir: Path, final: Path) -> None:
+    """A row folder is a real folder of OUTDIR or absent; a link or a user's file is refused."""
+    refuse_links(outdir, final, "the row folder")
+    if final.exists() and not final.is_dir():
+        raise DivisemeError("a file stands where the row folder goes; move it away, diviseme "
+                            "only replaces folders it made", str(final))
+    for name in (RENDERS, REVIEW):
+        refuse_links(outdir, final / name, f"the row's {name} folder")
 
 
 def _message(exc: Exception) -> str:
@@ -154,7 +168,7 @@ def _generate(row: Row, outdir: Path, final: Path, options: Options, gen_hash: s
         _write_record(staging, record)
         _publish(staging, final, outdir / f".{row.id}+old{secrets.token_hex(4)}")
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        remove_tree(staging)
         raise
     return record
 
@@ -172,7 +186,7 @@ def _render(final: Path, options: Options, record: dict, wanted: str) -> dict:
             _publish(part, final / name, final / f".{name}+old{token}")
     except BaseException:
         for part in (renders, review):
-            shutil.rmtree(part, ignore_errors=True)
+            remove_tree(part)
         raise
     record = dict(record, render=wanted)
     _write_record(final, record)
@@ -183,11 +197,11 @@ def _write_record(folder: Path, record: dict) -> None:
     """The record goes last: a folder whose record lists its outputs is complete."""
     mode = _file_mode()
     outputs = {}
-    for path in sorted(folder.rglob("*")):
+    for path in regular_files(folder):  # links are neither chmodded nor listed
         rel = path.relative_to(folder)
-        if path.is_file() and rel.as_posix() != RECORD and not rel.parts[0].startswith("."):
+        if rel.as_posix() != RECORD and not rel.parts[0].startswith("."):
             os.chmod(path, mode)  # atomic writes start as private temp files
-            outputs[rel.as_posix()] = path.stat().st_size
+            outputs[rel.as_posix()] = os.lstat(path).st_size
     record["outputs"] = outputs
     write_text(folder / RECORD, json.dumps(record, indent=1, sort_keys=True) + "\n")
     os.chmod(folder / RECORD, mode)
@@ -207,14 +221,20 @@ def _publish(staging: Path, final: Path, old: Path) -> None:
         moved = True
     os.rename(staging, final)
     if moved:
-        shutil.rmtree(old, ignore_errors=True)
+        remove_tree(old)
 
 
 def _clear_leftovers(outdir: Path, row_id: str) -> None:
-    """Remove what a killed run of this row left; '+' never occurs in an id, so no other row's."""
-    for pattern in (f".{row_id}+tmp*", f".{row_id}+old*", f"{row_id}/.*+tmp*", f"{row_id}/.*+old*"):
+    """Remove what a killed run of this row left; '+' never occurs in an id, so no other row's.
+
+    Only looks inside the row folder when it is a real folder, and removes links, never
+    what they point to."""
+    patterns = [f".{row_id}+tmp*", f".{row_id}+old*"]
+    if not is_link(outdir / row_id):
+        patterns += [f"{row_id}/.*+tmp*", f"{row_id}/.*+old*"]
+    for pattern in patterns:
         for stale in outdir.glob(pattern):
-            shutil.rmtree(stale, ignore_errors=True)
+            remove_tree(stale)
 
 
 def frame_range(row: Row) -> tuple[int, int]:
@@ -229,7 +249,7 @@ def frame_range(row: Row) -> tuple[int, int]:
         tracks = stages.tracks_for(row, utterance)
     finally:
         if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
+            remove_tree(scratch)
     return tracks.start_frame, tracks.end_frame
 
 

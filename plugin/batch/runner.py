@@ -6,7 +6,6 @@ import datetime as dt
 import json
 import multiprocessing
 import os
-import shutil
 import signal
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -15,9 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import __version__
-from ..atomic import write_text
-from ..errors import InputError
+from ..atomic import remove_tree, write_text
+from ..errors import DivisemeError, InputError, describe_os_error
 from . import stages
+from .lock import outdir_lock
 from .manifest import Manifest, Row
 from .row import Options, build_row, generate_hash, why_stale
 
@@ -93,6 +93,12 @@ def run_batch(manifest: Manifest, outdir: str | Path, options: Options | None = 
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create the output folder: {exc.strerror}", str(outdir)) from None
+    with outdir_lock(outdir, shard):
+        return _run_locked(manifest, outdir, options, jobs, shard, force, progress)
+
+
+def _run_locked(manifest: Manifest, outdir: Path, options: Options, jobs: int | None,
+                shard: tuple[int, int] | None, force: bool, progress) -> Report:
     _clear_replaced(outdir)
     started = time.time()
     clock = time.perf_counter()
@@ -123,7 +129,14 @@ def run_batch(manifest: Manifest, outdir: str | Path, options: Options | None = 
     report = Report([results[j.row.id] for j in planned], time.perf_counter() - clock)
     name = "report.json" if shard is None else f"report.shard-{shard[0]}-of-{shard[1]}.json"
     report.path = outdir / name
-    write_text(report.path, _report_json(report, manifest, outdir, started, workers, options))
+    if report.path.is_symlink() or (report.path.exists() and not report.path.is_file()):
+        raise DivisemeError("cannot write the batch report: something other than a file has "
+                            "its name (move it away)", str(report.path))
+    try:
+        write_text(report.path, _report_json(report, manifest, outdir, started, workers, options))
+    except OSError as exc:
+        raise DivisemeError(f"cannot write the batch report: {describe_os_error(exc)}",
+                            str(report.path)) from None
     if progress is not None:
         progress.finish(report)
     return report
@@ -132,7 +145,7 @@ def run_batch(manifest: Manifest, outdir: str | Path, options: Options | None = 
 def _clear_replaced(outdir: Path) -> None:
     """Old row folders a killed run had swapped out but not yet deleted are always garbage."""
     for stale in outdir.glob(".*+old*"):
-        shutil.rmtree(stale, ignore_errors=True)
+        remove_tree(stale)
 
 
 def _init_worker() -> None:

@@ -7,13 +7,21 @@ import sys
 import traceback
 from collections.abc import Callable
 
-from ..errors import DivisemeError
+from ..bounds import start_frame_arg
+from ..errors import DivisemeError, SystemFailure
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (exit 2, argparse's code for a usage error)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def parser(name: str, doc: str | None, epilog: str | None = None) -> argparse.ArgumentParser:
     """An argparse parser whose description is the command module's docstring."""
     text = (doc or "").strip()
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog=f"diviseme {name}",
         description=text,
         epilog=epilog,
@@ -24,17 +32,41 @@ def parser(name: str, doc: str | None, epilog: str | None = None) -> argparse.Ar
 
 
 def run(name: str, body: Callable[[argparse.Namespace], int | None], args: argparse.Namespace) -> int:
-    """Run a command body; turn DivisemeError into one line on stderr and exit code 1."""
-    try:
-        return int(body(args) or 0)
-    except DivisemeError as exc:
-        if getattr(args, "debug", False):
-            traceback.print_exc()
-        print(f"diviseme {name}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"diviseme {name}: interrupted", file=sys.stderr)
-        return 130
+    """Run a command body; turn every failure it can name into one line on stderr and exit code 1.
+
+    USD's own diagnostics are held back: folded into the error line, summed up in one line
+    after a run that succeeded, and shown in full only with --debug.
+    """
+    from ..usd.diagnostics import held_diagnostics
+
+    debug = getattr(args, "debug", False)
+    with held_diagnostics(show=debug) as usd:
+        try:
+            code = int(body(args) or 0)
+        except DivisemeError as exc:
+            return _fail(name, str(exc), debug)
+        except OSError as exc:
+            return _fail(name, str(SystemFailure.from_os_error(exc)), debug)
+        except KeyboardInterrupt:
+            print(f"diviseme {name}: interrupted", file=sys.stderr)
+            return 130
+        except Exception as exc:
+            if exc.__class__.__name__ != "ErrorException":  # pxr.Tf.ErrorException
+                raise
+            from ..usd.open_stage import tf_reason
+
+            return _fail(name, f"USD: {tf_reason(exc)}", debug)
+    line = usd.summary()
+    if line and not debug:
+        print(f"diviseme {name}: {line} (--debug shows them all)", file=sys.stderr)
+    return code
+
+
+def _fail(name: str, message: str, debug: bool) -> int:
+    if debug:
+        traceback.print_exc()
+    print(f"diviseme {name}: error: {message}", file=sys.stderr)
+    return 1
 
 
 def info(args: argparse.Namespace, message: str) -> None:
@@ -50,7 +82,8 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
                    help="di-viseme method of the paper (default) or Cohen & Massaro's dominance model")
     g.add_argument("--fps", default="24",
                    help="frame rate: 24, 25, 30, 48, 60, 23.976, 29.97 or a ratio like 30000/1001")
-    g.add_argument("--start-frame", type=int, default=1001, help="number of the first frame (1001)")
+    g.add_argument("--start-frame", type=start_frame_arg, default=1001,
+                   help="number of the first frame (1001; within USD's 32-bit int range)")
     g.add_argument("--database", default=None,
                    help="di-viseme database: a JSON data file or a USD file with a DivisemeDatabase prim")
     g.add_argument("--unknown", choices=["error", "rest"], default="error",

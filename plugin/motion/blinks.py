@@ -75,6 +75,8 @@ def schedule_blinks(duration: float, pauses: list[tuple[float, float]], params: 
             blink = place(max(next_random, earliest), False)
         if blink.end > duration:
             break  # every later candidate starts later still
+        if blinks and blink.start <= blinks[-1].start:
+            break  # frames too far apart to place another blink
         blinks.append(blink)
         earliest = blink.end + params["min_gap"]
         next_random = blink.start + draw()

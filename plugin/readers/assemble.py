@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from ..alphabets import ALPHABETS, explain_detection, get_alphabet, to_sampa
+from ..bounds import strict_float
 from ..errors import InputError, UnknownPhonemeError
 from ..phonemes import default_phoneme_set
 from ..utterance import Phone, Utterance, build
@@ -26,12 +27,14 @@ class Label:
 
 def number(text, what: str, where: str) -> float:
     """A finite float from a file field; InputError naming the field otherwise."""
-    if isinstance(text, bool):
+    if isinstance(text, str):
+        return strict_float(text, what, where)
+    if isinstance(text, bool) or not isinstance(text, int | float):
         raise InputError(f"{what} {text!r} is not a number", where)
     try:
         value = float(text)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{what} {text!r} is not a number", where) from None
+    except OverflowError:
+        raise InputError(f"{what} {text!r} is too large to be a number", where) from None
     if not math.isfinite(value):
         raise InputError(f"{what} {text!r} is not a finite number", where)
     return value

@@ -26,4 +26,10 @@ def expect(value, kind: type | tuple[type, ...], what: str, where: str):
         wanted = " or ".join(names.get(k, k.__name__) for k in
                              (kind if isinstance(kind, tuple) else (kind,)))
         raise InputError(f"{what} must be {wanted}, not {json.dumps(value)[:60]}", where)
+    if isinstance(value, str):
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(f"{what} holds a lone surrogate ({json.dumps(value)[:60]}), which is "
+                             "not Unicode text; write the character itself", where) from None
     return value

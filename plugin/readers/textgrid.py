@@ -31,6 +31,7 @@ _TOKEN = re.compile(
     r"|\[[^\]\n]*\]"
     r"|!(?P<comment>[^\n]*)"
     r"|(?P<num>(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.]))"
+    r"|(?P<nonfinite>(?<![\w.])[-+]?(?i:nan|inf(?:inity)?)(?![\w.]))"
     r"|(?P<unclosed>\")"
 )
 
@@ -57,6 +58,8 @@ class _Tokens:
             value = match.group(kind)
             if kind == "str":
                 value = value.replace('""', '"')
+            elif kind == "nonfinite":
+                kind = "num"  # read as a number, so the reader names the field and the value
             self._items.append((kind, value, line))
         self._at = 0
 

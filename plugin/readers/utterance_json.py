@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from ..errors import InputError
@@ -31,6 +32,33 @@ def _check_schema(data: dict, source: str) -> None:
                          "update diviseme", source)
 
 
+def _time(item: dict, key: str, where: str) -> float:
+    """A JSON number (not a string of one) from a phoneme object."""
+    value = item[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"{key} {json.dumps(value)[:40]} is not a JSON number (a string or "
+                         "true/false cannot be a time)", where)
+    return number(value, key, where)
+
+
+def _interval(item: dict, clock: float, where: str) -> tuple[float, float]:
+    """(start, end) from start + end, start + duration, or a duration after the last phoneme."""
+    given = [k for k in ("start", "end", "duration") if k in item]
+    times = {k: _time(item, k, where) for k in given}
+    if given == ["duration"]:
+        return clock, clock + times["duration"]
+    if "start" in times and "end" in times:
+        start, end = times["start"], times["end"]
+        if "duration" in times and abs(end - start - times["duration"]) > 1e-6:
+            raise InputError(f"start {start:g}, end {end:g} and duration {times['duration']:g} "
+                             "disagree; give start and end, or a duration", where)
+        return start, end
+    if "start" in times and "duration" in times:
+        return times["start"], times["start"] + times["duration"]
+    raise InputError('a phoneme needs "start" and "end", "start" and "duration", or "duration"',
+                     where)
+
+
 def parse(data, source: str) -> tuple[list[Label], list[str], str, str | None]:
     expect(data, dict, "the top level", source)
     _check_schema(data, source)
@@ -47,14 +75,7 @@ def parse(data, source: str) -> tuple[list[Label], list[str], str, str | None]:
         where = f"{source}: phonemes[{i}]"
         expect(item, dict, "a phoneme", where)
         symbol = expect(item.get("symbol"), str, "'symbol'", where)
-        if "duration" in item and "start" not in item:
-            start = clock
-            end = clock + number(item["duration"], "duration", where)
-        elif "start" in item and "end" in item:
-            start = number(item["start"], "start", where)
-            end = number(item["end"], "end", where)
-        else:
-            raise InputError('a phoneme needs "start" and "end", or "duration"', where)
+        start, end = _interval(item, clock, where)
         word = item.get("word")
         if word is not None:
             expect(word, int, "'word'", where)
