@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import DivisemeError
+from .errors import DivisemeError, SystemFailure, describe_os_error
 
 
 def _umask() -> int:
@@ -33,15 +33,14 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None) -> Iterato
     """
     target = Path(target)
     folder = target.parent if str(target.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DivisemeError(f"cannot create output folder: {exc.strerror}", str(folder)) from None
+    made = make_folders(folder)
     ext = suffix if suffix is not None else "".join(target.suffixes[-1:])
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{ext}", dir=folder)
     except OSError as exc:
-        raise DivisemeError(f"cannot write {target.name} in this folder: {exc.strerror}", str(folder)) from None
+        remove_empty(made)
+        raise SystemFailure(f"cannot write {target.name} in this folder: {describe_os_error(exc)}",
+                            str(folder)) from None
     os.close(fd)
     tmp_path = Path(tmp)
     with contextlib.suppress(OSError):  # mkstemp makes 0600; outputs get the umask's mode
@@ -49,10 +48,44 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None) -> Iterato
     try:
         yield tmp_path
         os.replace(tmp_path, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp_path.unlink()
+        remove_empty(made)
+        if isinstance(exc, OSError):
+            named = exc.filename if exc.filename is not None else exc.filename2
+            where = str(named) if named is not None and str(named) != str(tmp_path) else str(target)
+            raise SystemFailure.from_os_error(exc, where) from None
         raise
+
+
+def make_folders(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; return those created, deepest first."""
+    missing = []
+    current = Path(folder)
+    while not os.path.lexists(current) and current != current.parent:
+        missing.append(current)
+        current = current.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:  # a file where a folder of the path should be
+        remove_empty(missing)
+        raise SystemFailure("cannot create the output folder: a file stands where a folder is "
+                            "wanted (ENOTDIR)", str(folder)) from None
+    except OSError as exc:
+        remove_empty(missing)
+        raise SystemFailure(f"cannot create the output folder: {describe_os_error(exc)}",
+                            str(exc.filename or folder)) from None
+    return missing
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove folders this run created, deepest first, while they are still empty."""
+    for made in folders:
+        try:
+            os.rmdir(made)
+        except OSError:
+            return
 
 
 def write_text(target: str | os.PathLike, text: str) -> Path:

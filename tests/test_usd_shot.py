@@ -161,7 +161,7 @@ def test_when_the_head_lacks_aus_then_nothing_is_written(tmp_path, tracks):
 
 def test_when_the_shot_cannot_be_renamed_then_no_animation_layer_is_left(tmp_path, head, tracks):
     (tmp_path / "shot.usda").mkdir()  # a folder where the shot file should go
-    with pytest.raises(StageError, match="cannot write"):
+    with pytest.raises(StageError, match=r"a folder stands where a file is wanted \(EISDIR\)"):
         write_shot(tracks, tmp_path / "shot.usda", head=head)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["assets", "shot.usda"]
     assert list((tmp_path / "shot.usda").iterdir()) == []

@@ -10,7 +10,7 @@ import socket
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..errors import DivisemeError
+from ..errors import DivisemeError, SystemFailure, describe_os_error
 
 LOCK_SCHEMA = "diviseme.BatchLock.1"
 #: the lock of a whole run; a shard's is ``.batch.shard-I-of-K.lock``
@@ -59,8 +59,14 @@ def _take(path: Path) -> bool:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
     except FileExistsError:
         return False
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(json.dumps(doc) + "\n")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(json.dumps(doc) + "\n")
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        raise SystemFailure(f"cannot write the batch lock: {describe_os_error(exc)}",
+                            str(path)) from None
     return True
 
 

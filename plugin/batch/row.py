@@ -13,7 +13,8 @@ from pathlib import Path
 
 from .. import __version__
 from ..atomic import is_link, refuse_links, regular_files, remove_tree, write_text
-from ..errors import DivisemeError
+from ..errors import DivisemeError, SystemFailure
+from ..usd.diagnostics import held_diagnostics
 from . import stages
 from .manifest import Row
 
@@ -117,6 +118,14 @@ def build_row(row: Row, outdir: Path, options: Options, gen_hash: str) -> dict:
     result = {"id": row.id, "row": row.number, "kind": row.kind, "status": "ok", "error": None,
               "worker": os.getpid(), "frames": None}
     final = outdir / row.id
+    with held_diagnostics():  # USD's own lines would swamp the log; the row's error says why
+        _build(row, outdir, final, options, gen_hash, result)
+    result["seconds"] = round(time.perf_counter() - started, 4)
+    return result
+
+
+def _build(row: Row, outdir: Path, final: Path, options: Options, gen_hash: str,
+           result: dict) -> None:
     try:
         _check_row_folder(outdir, final)
         _clear_leftovers(outdir, row.id)
@@ -130,8 +139,6 @@ def build_row(row: Row, outdir: Path, options: Options, gen_hash: str) -> dict:
     except Exception as exc:  # one failing row never stops the others
         result["status"] = "failed"
         result["error"] = _message(exc)
-    result["seconds"] = round(time.perf_counter() - started, 4)
-    return result
 
 
 def _check_row_folder(outdir: Path, final: Path) -> None:
@@ -147,6 +154,12 @@ def _check_row_folder(outdir: Path, final: Path) -> None:
 def _message(exc: Exception) -> str:
     if isinstance(exc, DivisemeError):
         return str(exc)
+    if isinstance(exc, OSError):
+        return str(SystemFailure.from_os_error(exc))
+    if exc.__class__.__name__ == "ErrorException":  # pxr.Tf.ErrorException
+        from ..usd.open_stage import tf_reason
+
+        return f"USD: {tf_reason(exc)}"
     return f"{exc.__class__.__name__}: {exc}"
 
 

@@ -11,6 +11,7 @@ from pxr import Sdf, Tf, Vt
 from ..atomic import atomic_path
 from ..errors import DivisemeError, StageError
 from ..tracks import Tracks
+from .diagnostics import held_diagnostics, write_failure
 from .schema import apply_speech_spec
 
 ANIM_NAME = "SpeechAnim"
@@ -107,14 +108,13 @@ def save_layer(layer: Sdf.Layer, target: str | os.PathLike) -> Path:
     if target.suffix.lower() not in LAYER_SUFFIXES:
         raise StageError(f"a USD layer must end in {', '.join(LAYER_SUFFIXES)}", str(target))
     try:
-        with atomic_path(target) as tmp:
+        with atomic_path(target) as tmp, held_diagnostics() as usd:
             try:
                 ok = layer.Export(str(tmp))
             except Tf.ErrorException as exc:
-                raise StageError(f"USD could not write the layer: {str(exc).strip()[:200]}",
-                                 str(target)) from None
+                raise write_failure(str(exc), target) from None
             if not ok:
-                raise StageError("USD could not write the layer", str(target))
+                raise write_failure(usd.said(), target)
     except StageError:
         raise
     except DivisemeError as exc:

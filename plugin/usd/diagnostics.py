@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import errno
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+from ..errors import StageError, describe_os_error
 from .open_stage import tf_reason
 
 
@@ -15,6 +18,14 @@ class Diagnostics:
 
     warnings: list[str] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
+    trap: object = None  # the live Tf.DiagnosticTrap while the block runs
+
+    def said(self) -> str:
+        """What USD has reported so far (errors first), as one text."""
+        if self.trap is None:
+            return "; ".join(self.errors + self.warnings)
+        found = [d.commentary for d in self.trap.GetErrors()]
+        return "; ".join(found + [d.commentary for d in self.trap.GetWarnings()])
 
     def summary(self) -> str | None:
         """One line for the user, or None when USD said nothing."""
@@ -37,13 +48,25 @@ def held_diagnostics(show: bool = False) -> Iterator[Diagnostics]:
         return
     found = Diagnostics()
     with Tf.DiagnosticTrap() as trap:
+        found.trap = trap
         try:
             yield found
         finally:
             found.warnings = [d.commentary for d in trap.GetWarnings()]
             found.errors = [d.commentary for d in trap.GetErrors()]
+            found.trap = None
             if not show:
                 trap.Clear()
 
 
-__all__ = ["Diagnostics", "held_diagnostics"]
+def write_failure(reason: str, target) -> StageError:
+    """A StageError for a layer USD could not write, naming the errno when USD's text has it."""
+    for code in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EISDIR,
+                 errno.ENOTDIR, errno.ENAMETOOLONG, errno.ENOENT, errno.EIO):
+        if os.strerror(code) in reason:
+            return StageError(f"USD could not write the layer: "
+                              f"{describe_os_error(OSError(code, os.strerror(code)))}", str(target))
+    return StageError(f"USD could not write the layer: {tf_reason(reason)}", str(target))
+
+
+__all__ = ["Diagnostics", "held_diagnostics", "write_failure"]

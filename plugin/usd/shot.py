@@ -8,14 +8,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom
 
 from ..atomic import atomic_path
 from ..database import default_database
-from ..errors import DivisemeError, StageError
+from ..errors import DivisemeError, StageError, describe_os_error
 from ..tracks import Tracks
 from .anim_layer import LAYER_SUFFIXES, build_anim_layer, set_timing
 from .binding import bind_head, used_action_units
+from .diagnostics import held_diagnostics, write_failure
 from .mapping import Mapping
 from .open_stage import open_stage
 from .schema import LANDMARK_INDICES, LANDMARK_NAMES
@@ -220,14 +221,19 @@ def _write_pair(pairs) -> None:
             for _, target in pairs:
                 temps.append(stack.enter_context(atomic_path(target)))
             for (lyr, target), tmp in zip(pairs, temps):
-                if not lyr.Export(str(tmp)):
-                    raise StageError("USD could not write the layer", str(target))
+                with held_diagnostics() as usd:
+                    try:
+                        ok = lyr.Export(str(tmp))
+                    except Tf.ErrorException as exc:
+                        raise write_failure(str(exc), target) from None
+                    if not ok:
+                        raise write_failure(usd.said(), target)
     except StageError:
         raise
     except DivisemeError as exc:
         raise StageError(exc.message, exc.where) from None
     except OSError as exc:
-        raise StageError(f"cannot write: {exc.strerror or exc}", str(target)) from None
+        raise StageError(f"cannot write: {describe_os_error(exc)}", str(target)) from None
 
 
 def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.PathLike | None = None,
