@@ -20,6 +20,7 @@ from .diagnostics import held_diagnostics, write_failure
 from .mapping import Mapping
 from .open_stage import open_stage
 from .schema import LANDMARK_INDICES, LANDMARK_NAMES
+from .validate.gate import refuse_unusable
 
 AUDIO_PRIM = "/Audio"
 CAMERA_PRIM = "/Camera"
@@ -260,6 +261,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
     required = used_action_units(db) if speech else list(tracks.au_names)
     # one composed head serves the binding, the rest pose and the camera
     head_stage = open_stage(head_path)
+    refuse_unusable(head_stage, str(head_path))
     binding, shape_map = bind_head(head_path, list(tracks.au_names), required, mapping, skel_root,
                                    stage=head_stage)
     audio_path = Path(audio) if audio is not None else None

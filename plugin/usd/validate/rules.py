@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .. import schema as s
 from . import data_prims as data
-from . import skel
+from . import integrity, layers, skel
 from .findings import Finding
 from .joints import check_joint_motion
 
@@ -59,6 +59,19 @@ RULES = (
          "centres, known AUs and degrees in [0, 1].", data.check_database, (s.DATABASE_TYPE,)),
     Rule("diviseme:FaceLandmarks", "DivisemeFaceLandmarksAPI names the required landmarks and "
          "indexes real vertices of its mesh.", data.check_landmarks, (s.LANDMARKS_API,)),
+    Rule("diviseme:LayersCompose", "Every sublayer, reference and payload of the stage opens "
+         "(a shot whose animation or head layer is missing is refused).",
+         layers.check_layers_compose, stage=True),
+    Rule("diviseme:JointInfluences", "A skinned mesh's joints exist on its skeleton and its "
+         "skel:jointIndices stay within its joint order.", integrity.check_joint_influences,
+         ("UsdGeomPointBased",)),
+    Rule("diviseme:FiniteGeometry", "Mesh points and blend shape offsets are finite numbers.",
+         integrity.check_finite_geometry, ("UsdGeomPointBased", "UsdSkelBlendShape")),
+    Rule("diviseme:ShapesListed", "Every BlendShape under a SkelRoot is listed by a mesh's "
+         "skel:blendShapeTargets (an AU no mesh lists moves nothing).",
+         integrity.check_shapes_listed, ("UsdSkelRoot",)),
+    Rule("diviseme:ShapeTargetsPresent", "Every blend shape a mesh lists is a present, active "
+         "prim.", integrity.check_listed_targets_active, ("UsdGeomPointBased",)),
 )
 NAMES = tuple(rule.name for rule in RULES)
 _SEVERITY_TYPES = {"error": "Error", "warning": "Warn", "info": "Info"}

@@ -1,0 +1,61 @@
+"""Refusing stages the commands cannot use: layers that do not compose, heads that cannot be posed."""
+
+from __future__ import annotations
+
+from ...errors import StageError
+from .findings import Finding
+from .integrity import (
+    check_finite_geometry,
+    check_joint_influences,
+    check_listed_targets_active,
+    check_shapes_listed,
+)
+from .layers import composition_problems, missing_asset
+
+
+def head_errors(stage) -> list[Finding]:
+    """The errors of the broken-head checks over every prim of ``stage``."""
+    found: list[Finding] = []
+    for prim in stage.Traverse():
+        kind = prim.GetTypeName()
+        if kind == "SkelRoot":
+            found += check_shapes_listed(prim)
+        if kind == "BlendShape" or prim.HasAttribute("points"):
+            found += check_finite_geometry(prim)
+        if prim.HasAttribute("points"):
+            found += check_joint_influences(prim)
+            found += check_listed_targets_active(prim)
+    return [f for f in found if f.is_error]
+
+
+def refuse_uncomposed(stage, where: str) -> None:
+    """StageError naming the first layer (or reference) of ``stage`` that cannot be opened."""
+    problems = composition_problems(stage)
+    if not problems:
+        return
+    kind, message = problems[0]
+    asset = missing_asset(message)
+    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+    what = f"cannot open {asset}" if asset else message
+    raise StageError(f"the stage does not compose: {what} ({kind}){more}; without it the "
+                     "animation or the head is missing", where)
+
+
+def refuse_broken_head(stage, where: str) -> None:
+    """StageError naming the first prim that keeps the head from being posed."""
+    errors = head_errors(stage)
+    if not errors:
+        return
+    first = errors[0]
+    more = (f" (and {len(errors) - 1} more; diviseme validate lists them)" if len(errors) > 1
+            else "")
+    raise StageError(f"the head cannot be posed: {first.path}: {first.message}{more}", where)
+
+
+def refuse_unusable(stage, where: str) -> None:
+    """Both refusals: a stage must compose and its head must be posable."""
+    refuse_uncomposed(stage, where)
+    refuse_broken_head(stage, where)
+
+
+__all__ = ["head_errors", "refuse_broken_head", "refuse_uncomposed", "refuse_unusable"]
