@@ -36,6 +36,13 @@ _BEAM = 1e-100
 #: likely as none moved 8 Harvard boundaries (258 -> 266 of 309 within 50 ms of Gentle) and
 #: left ARCTIC and eSpeak's own timing unchanged; 0.5-2 all measured 85.4-86.1 %.
 _SILPROB = 1.0
+#: Takes longer than this are aligned phone by phone in chunks of about CHUNK_SECONDS, cut
+#: in pauses found by a first, word-level pass over the whole take (see _Aligner.align_long).
+LONG_TAKE_SECONDS = 90.0
+#: The longest take sync aligns (peak memory grows about 0.4 GB each 10 minutes from 0.35 GB).
+MAX_TAKE_SECONDS = 15 * 60.0
+CHUNK_SECONDS = 30.0
+_BYTES_PER_FRAME = int(DECODER_RATE * FRAME) * 2  # 16-bit mono
 _FILLERS = re.compile(r"^(<s>|</s>|<sil>|\[.*\]|\+.*\+|sil)$", re.IGNORECASE)
 
 
@@ -91,6 +98,43 @@ class _Aligner:
                                   f"for {word!r}") from None
         return added
 
+    def word_segments(self, pcm: bytes, words: list[str]):
+        """The first pass alone: (word, first frame, last frame) over the whole take, or None."""
+        d = self.decoder
+        try:
+            d.set_align_text(" ".join(words))
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            if d.hyp() is None:
+                return None
+            return [(s.word, s.start_frame, s.end_frame) for s in d.seg()]
+        except RuntimeError:
+            return None
+
+    def align_long(self, pcm: bytes, words: list[str]):
+        """Phones of a long take, chunk by chunk between the word boundaries of a first pass.
+
+        The phone pass keeps a table of every frame by every HMM state of its words, so its
+        memory grows with the square of the take; in chunks of about CHUNK_SECONDS it grows
+        with the take.
+        """
+        segments = self.word_segments(pcm, words)
+        if not segments:
+            return None
+        out = []
+        for first, last, chunk_words in _chunks(segments):
+            if not chunk_words:
+                out.append(("<sil>", [("SIL", first, last - first + 1, 0)]))
+                continue
+            found = self.align(pcm[first * _BYTES_PER_FRAME:(last + 1) * _BYTES_PER_FRAME],
+                               chunk_words)
+            if not found:
+                return None
+            out += [(name, [(p, start + first, duration, score) for p, start, duration, score
+                            in segs]) for name, segs in found]
+        return out
+
     def align(self, pcm: bytes, words: list[str]):
         d = self.decoder
         try:
@@ -112,6 +156,26 @@ class _Aligner:
         return [(w.name, [(p.name, p.start, p.duration, p.score) for p in w]) for w in found]
 
 
+def _chunks(segments) -> list[tuple[int, int, list[str]]]:
+    """(first frame, last frame, words) runs of about CHUNK_SECONDS, cut in the middle of pauses."""
+    chunk_frames = int(CHUNK_SECONDS / FRAME)
+    out = []
+    start = 0
+    words: list[str] = []
+    for word, first, last in segments:
+        filler = bool(_FILLERS.match(word))
+        if filler and words and last - start >= chunk_frames:
+            cut = (first + last) // 2
+            out.append((start, cut, words))
+            start, words = cut + 1, []
+        elif not filler:
+            words.append(word)
+    last_frame = segments[-1][2]
+    if start <= last_frame:
+        out.append((start, last_frame, words))
+    return out
+
+
 @cache
 def _aligner() -> _Aligner:
     return _Aligner()
@@ -127,6 +191,10 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
     if audio.duration < 0.1:
         raise InputError(f"the audio is {audio.duration * 1000:.0f} ms long: too short to hold "
                          "speech", where)
+    if audio.duration > MAX_TAKE_SECONDS:
+        raise InputError(f"the take is {audio.duration / 60:.1f} minutes long; at most "
+                         f"{MAX_TAKE_SECONDS / 60:g} minutes are aligned at once (split it at a "
+                         "pause and sync the parts)", where)
     level = audio.rms()
     if level < SILENCE_RMS:
         db = 20 * np.log10(level) if level > 0 else -np.inf
@@ -136,7 +204,10 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
     aligner = _aligner()
     with aligner.lock:
         added = aligner.ensure_words(words)
-        found = aligner.align(pcm, words)
+        if audio.duration > LONG_TAKE_SECONDS:
+            found = aligner.align_long(pcm, words)
+        else:
+            found = aligner.align(pcm, words)
     if not found:
         raise SpeechError(
             f"the audio does not match the transcript: PocketSphinx found no way to fit the "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 import subprocess
@@ -17,6 +18,8 @@ from ..errors import InputError
 _PCM, _FLOAT, _EXTENSIBLE = 1, 3, 0xFFFE
 #: RMS below this (about -70 dBFS) counts as silence: no speech to align.
 SILENCE_RMS = 10 ** (-70 / 20)
+#: samples decoded or summed at a time, so a long take needs no full-length temporaries
+BLOCK = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -50,8 +53,12 @@ class Audio:
         return Audio(resample(self.samples, self.rate, rate), int(rate), self.source)
 
     def rms(self) -> float:
+        """Root mean square of the mono mix, summed a block at a time."""
         x = self.mono().samples
-        return float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))) if len(x) else 0.0
+        total = 0.0
+        for first in range(0, len(x), BLOCK):
+            total += float(np.sum(np.square(x[first:first + BLOCK], dtype=np.float64)))
+        return math.sqrt(total / len(x)) if len(x) else 0.0
 
     def int16(self) -> bytes:
         """Mono little-endian 16-bit PCM bytes (what PocketSphinx takes)."""
@@ -70,8 +77,12 @@ def resample(samples: np.ndarray, rate_in: int, rate_out: int) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def read_audio(path: str | os.PathLike) -> Audio:
-    """Read a WAV file, or any format ffmpeg reads (MP3, FLAC, ...) through imageio-ffmpeg."""
+def read_audio(path: str | os.PathLike, max_seconds: float | None = None) -> Audio:
+    """Read a WAV file, or any format ffmpeg reads (MP3, FLAC, ...) through imageio-ffmpeg.
+
+    With ``max_seconds``, a WAV whose header says it is longer is refused before its samples
+    are read.
+    """
     path = Path(path)
     if path.is_dir():
         raise InputError("is a folder, not an audio file", str(path))
@@ -80,8 +91,38 @@ def read_audio(path: str | os.PathLike) -> Audio:
     with open(path, "rb") as f:
         head = f.read(12)
     if head[:4] in (b"RIFF", b"RIFX") or path.suffix.lower() == ".wav":
+        seconds = wav_seconds(path)
+        if max_seconds is not None and seconds is not None and seconds > max_seconds:
+            raise InputError(f"the take is {seconds / 60:.1f} minutes long; at most "
+                             f"{max_seconds / 60:g} minutes are aligned at once (split it at a "
+                             "pause and sync the parts)", str(path))
         return read_wav(path)
     return _read_with_ffmpeg(path)
+
+
+def wav_seconds(path: Path) -> float | None:
+    """A WAV's duration from its header alone (None when the header cannot tell)."""
+    try:
+        with open(path, "rb") as f:
+            if f.read(12)[8:12] != b"WAVE":
+                return None
+            block = rate = None
+            while True:
+                head = f.read(8)
+                if len(head) < 8:
+                    return None
+                chunk, size = struct.unpack("<4sI", head)
+                if chunk == b"fmt ":
+                    fmt = f.read(size + (size & 1))
+                    if len(fmt) < 16:
+                        return None
+                    _, _, rate, _, block, _ = struct.unpack_from("<HHIIHH", fmt, 0)
+                elif chunk == b"data":
+                    return size / block / rate if block and rate else None
+                else:
+                    f.seek(size + (size & 1), os.SEEK_CUR)
+    except OSError:
+        return None
 
 
 def read_wav(path: str | os.PathLike) -> Audio:
@@ -96,10 +137,11 @@ def read_wav(path: str | os.PathLike) -> Audio:
         raise InputError("not a WAV file: no RIFF/WAVE header (expected a PCM or float WAV)", where)
     fmt = None
     payload = None
+    view = memoryview(data)
     offset = 12
     while offset + 8 <= len(data):
         chunk, size = struct.unpack_from("<4sI", data, offset)
-        body = data[offset + 8: offset + 8 + size]
+        body = view[offset + 8: offset + 8 + size]  # views: a long take is not copied
         if chunk == b"fmt ":
             fmt = body
         elif chunk == b"data":
@@ -118,8 +160,18 @@ def read_wav(path: str | os.PathLike) -> Audio:
     width = bits // 8 if bits % 8 == 0 else block // channels
     frames = len(payload) // (width * channels)
     payload = payload[: frames * width * channels]
-    samples = _decode(payload, tag, width, where)
+    samples = _decode_blocks(payload, tag, width, where)
     return Audio(samples.reshape(frames, channels) if channels > 1 else samples, rate, where)
+
+
+def _decode_blocks(payload, tag: int, width: int, where: str) -> np.ndarray:
+    """Decode a block of samples at a time into one float32 array (temporaries stay small)."""
+    count = len(payload) // width
+    out = np.empty(count, np.float32)
+    for first in range(0, max(count, 1), BLOCK):
+        last = min(first + BLOCK, count)
+        out[first:last] = _decode(payload[first * width:last * width], tag, width, where)
+    return out
 
 
 def _decode(payload: bytes, tag: int, width: int, where: str) -> np.ndarray:
