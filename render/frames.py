@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from diviseme.atomic import remove_tree
 from diviseme.errors import InputError, RenderError
 from diviseme.framerate import format_fps
 
@@ -186,7 +188,7 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
                   settings: Settings, choice: Choice, resume: bool = False, quiet: bool = False,
                   log: Callable[[str], None] | None = None) -> Result:
     """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``."""
-    from .scene import open_stage, shot_name
+    from .scene import open_stage
 
     log = log or (lambda msg: None)
     stage_path = Path(stage_path)
@@ -194,15 +196,32 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
     check_frames(frames, stage.GetStartTimeCode(), stage.GetEndTimeCode(),
                  stage.HasAuthoredTimeCodeRange())
     out_dir = Path(out_dir)
+    made = not out_dir.exists()
     check_writable(out_dir)
+    try:
+        return _render_into(stage_path, out_dir, frames, settings, choice, resume, quiet, log)
+    except BaseException:
+        if made:  # a failed render leaves no empty output folder behind
+            with contextlib.suppress(OSError):
+                out_dir.rmdir()
+        raise
+
+
+def _render_into(stage_path: Path, out_dir: Path, frames: list[int], settings: Settings,
+                 choice: Choice, resume: bool, quiet: bool, log) -> Result:
+    from .scene import shot_name
+
     shot = shot_name(stage_path)
     todo, skipped = [], []
     for f in frames:
         path = exr.frame_path(out_dir, shot, f)
-        if resume and exr.is_complete(path) and _same_size(path, settings):
+        # a frame made with other samples per pixel is not this render's frame
+        if resume and exr.is_complete(path, {"spp": settings.spp}) and _same_size(path, settings):
             skipped.append(path)
         else:
             todo.append(f)
+            for stale in out_dir.glob(f".{path.stem}.*.tmp.exr"):  # left by a killed render
+                remove_tree(stale)
     result = Result([], skipped, choice.variant)
     if skipped:
         log(f"resume: {len(skipped)} complete frame(s) kept, {len(todo)} to render")

@@ -212,6 +212,13 @@ def make_review(frames_dir: Path, out_dir: Path, fmt: str = "png", movie: bool =
 
     log = log or (lambda msg: None)
     shots = find_shots(Path(frames_dir))
+    for frames in shots.values():  # refuse before anything is made from a cut-short frame
+        for _, path in frames:
+            exr.read_header(path)  # a file that is no EXR at all is named as such
+            if not exr.is_complete(path):
+                raise InputError("the frame is truncated or lacks channels (a render that was "
+                                 "stopped?); render it again, e.g. with diviseme render --resume",
+                                 str(path))
     out_dir = Path(out_dir)
     review = Review(out_dir, [], None, None)
     for shot, frames in shots.items():
