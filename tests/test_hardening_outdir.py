@@ -186,3 +186,23 @@ def test_when_an_id_names_a_shard_report_then_the_manifest_is_refused(tmp_path, 
     manifest.write_text(manifest.read_text().replace("line_0000,", "report.shard-1-of-2.json,", 1))
     with pytest.raises(ManifestError, match="report.shard-1-of-2.json' cannot name a folder"):
         read_manifest(manifest)
+
+
+def test_when_two_batches_start_on_one_outdir_then_no_row_fails_and_a_loser_names_the_lock(
+        tmp_path, head):
+    manifest = phoneme_manifest(tmp_path / "in", 6, head=head)
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "diviseme", "batch", str(manifest), "-o", str(out), "-j", "1"]
+    runs = [subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for _ in range(2)]
+    results = [(run.wait(timeout=300), *run.communicate()) for run in runs]
+    for code, stdout, stderr in results:
+        assert not [line for line in stdout.splitlines() if line.startswith("failed")]
+        if code != 0:
+            assert code == 1
+            assert stderr.strip().splitlines()[-1].startswith(
+                "diviseme batch: error: ") and "another batch is writing this folder" in stderr
+    assert any(code == 0 for code, _, _ in results)
+    report = json.loads((out / "report.json").read_text())
+    assert report["counts"]["failed"] == 0
+    assert not (out / ".batch.lock").exists()
