@@ -17,6 +17,7 @@ import numpy as np
 from diviseme.atomic import remove_tree
 from diviseme.errors import InputError, RenderError
 from diviseme.framerate import format_fps
+from diviseme.usd.validate.gate import refuse_unusable
 
 from . import exr
 from .variants import Choice, activate
@@ -193,6 +194,7 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
     log = log or (lambda msg: None)
     stage_path = Path(stage_path)
     stage = open_stage(stage_path)
+    refuse_unusable(stage, str(stage_path))  # layers that do not compose, a head not posable
     check_frames(frames, stage.GetStartTimeCode(), stage.GetEndTimeCode(),
                  stage.HasAuthoredTimeCodeRange())
     out_dir = Path(out_dir)

@@ -156,9 +156,10 @@ def test_when_the_animation_layer_is_missing_then_the_shot_is_refused_naming_it(
         argv += ["-o", str(shot.parent / "renders")]
     assert cli(argv) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"diviseme {command[0]}: error: {shot}: the stage does not compose: cannot open "
-                   f"{shot.parent / 'shot.anim.usda'} (InvalidSublayerPath); without it the "
-                   "animation or the head is missing"]
+    said = {"measure": f"the stage does not compose: cannot open {shot.parent / 'shot.anim.usda'} "
+                       "(InvalidSublayerPath); without it the animation or the head is missing",
+            "render": "cannot load its sublayer ./shot.anim.usda; the shot is incomplete without it"}
+    assert err == [f"diviseme {command[0]}: error: {shot}: {said[command[0]]}"]
     assert not (shot.parent / "renders").exists()
 
 
@@ -175,3 +176,17 @@ def test_when_a_layer_is_missing_then_layers_compose_reports_it(shot):
     found = validator_errors(Usd.Stage.Open(str(shot)), "diviseme:LayersCompose")
     assert [f[0] for f in found] == ["DoesNotCompose"]
     assert f"cannot open {shot.parent / 'shot.anim.usda'} (InvalidSublayerPath)" in found[0][2]
+
+
+def test_when_the_jaw_joint_is_removed_under_a_shot_then_render_refuses_it_writing_nothing(shot, capsys):
+    stage = Usd.Stage.Open(str(shot.parent.parent / "head.usda"))
+    drop_jaw(stage)
+    stage.GetRootLayer().Save()
+    out = shot.parent / "renders"
+    assert cli(["render", str(shot), "-o", str(out), "--frames", "1001", "--resolution", "32x24",
+                "--spp", "1", "-q"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith(f"diviseme render: error: {shot}: the head cannot be posed: {FACE}: "
+                             "skel:jointIndices holds 3")
+    assert not out.exists()

@@ -130,3 +130,20 @@ def test_when_a_write_fails_then_the_one_line_names_the_file_and_errno(tmp_path,
     assert cli(["tracks", str(SAMPLE), "-o", str(out), "-q"]) == 1
     assert one_error(capsys, "tracks") == f"diviseme tracks: error: {out}: {phrase}"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_when_usd_warns_then_its_lines_are_summed_up_and_shown_only_with_debug(tmp_path):
+    import sys
+
+    layer = tmp_path / "shot.usda"
+    layer.write_text('#usda 1.0\n(\n    subLayers = [@./gone.usda@]\n)\n\ndef Xform "World"\n{\n}\n')
+    argv = [sys.executable, "-m", "diviseme", "validate", str(layer)]
+    quiet = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    loud = subprocess.run(argv + ["--debug"], capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == loud.returncode == 1
+    assert "cannot open" in quiet.stdout and "gone.usda" in quiet.stdout  # diviseme:LayersCompose
+    assert not [line for line in quiet.stderr.splitlines() if line.startswith("Warning")]
+    summary = quiet.stderr.strip().splitlines()[-1]
+    assert summary.startswith("diviseme validate: USD reported ") and "gone.usda" in summary
+    assert summary.endswith("(--debug shows them all)")
+    assert [line for line in loud.stderr.splitlines() if line.startswith("Warning")]

@@ -72,10 +72,6 @@ def body(args: argparse.Namespace) -> int:
         stage = open_stage(args.stage)
         first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
         frames = list(range(first, last + 1))
-    from ..usd.open_stage import open_stage as open_usd
-    from ..usd.validate.gate import refuse_unusable
-
-    refuse_unusable(open_usd(args.stage), args.stage)
     choice = choose(args.variant)
     settings = Settings(w, h, args.spp, args.seed, args.compression, args.camera)
     result = render_frames(args.stage, args.output, frames, settings, choice, resume=args.resume,
