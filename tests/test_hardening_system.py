@@ -75,7 +75,8 @@ def test_when_the_disk_fills_during_a_batch_then_rows_fail_by_name_and_the_last_
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
     assert err[-1] == f"diviseme batch: error: {disk}/out/report.json: no space left on the device (ENOSPC)"
-    assert "USD could not write the layer: no space left on the device (ENOSPC)" in captured.err
+    assert (f"{disk}/out/world/shot.anim.usda: USD could not write the layer: no space left on "
+            "the device (ENOSPC)") in captured.err
     assert not [line for line in err if line.startswith(("Warning:", "Error", "Traceback"))]
     names = everything(disk / "out")
     assert not [n for n in names if "+tmp" in n or "+old" in n or n.endswith(".lock")]

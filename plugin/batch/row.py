@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import secrets
 import stat
 import time
@@ -138,7 +139,9 @@ def _build(row: Row, outdir: Path, final: Path, options: Options, gen_hash: str,
         result["frames"] = record["frames"]
     except Exception as exc:  # one failing row never stops the others
         result["status"] = "failed"
-        result["error"] = _message(exc)
+        # a file of the hidden staging folder is named by the place it was being built for
+        staging = re.escape(str(outdir / f".{row.id}+tmp")) + r"[0-9a-f]+"
+        result["error"] = re.sub(staging, lambda _: str(final), _message(exc))
 
 
 def _check_row_folder(outdir: Path, final: Path) -> None:
