@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import sys
@@ -14,10 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from diviseme.atomic import remove_tree
-from diviseme.errors import InputError, RenderError
+from diviseme.errors import DivisemeError, InputError, RenderError
 from diviseme.framerate import format_fps
-from diviseme.usd.validate.gate import refuse_unusable
 
 from . import exr
 from .variants import Choice, activate
@@ -73,12 +70,21 @@ def check_frames(frames: list[int], start: float, end: float, has_range: bool) -
 
 
 def check_writable(folder: Path) -> None:
+    """Try a file in ``folder``; a folder made for the try is removed again (the first frame
+    makes it for good), so a render that fails leaves no empty output folder."""
+    from diviseme.atomic import make_folders, remove_empty
+
+    made: list[Path] = []
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        made = make_folders(folder)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".diviseme-write-test."):
             pass
     except OSError as exc:
         raise RenderError(f"cannot write frames here: {exc.strerror}", str(folder)) from None
+    except DivisemeError as exc:
+        raise RenderError(f"cannot write frames here: {exc.message}", exc.where) from None
+    finally:
+        remove_empty(made)
 
 
 def _depth_to_z(distance: np.ndarray, fov_x_deg: float) -> np.ndarray:
@@ -189,41 +195,25 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
                   settings: Settings, choice: Choice, resume: bool = False, quiet: bool = False,
                   log: Callable[[str], None] | None = None) -> Result:
     """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``."""
-    from .scene import open_stage
+    from .scene import open_stage, shot_name
 
     log = log or (lambda msg: None)
     stage_path = Path(stage_path)
     stage = open_stage(stage_path)
-    refuse_unusable(stage, str(stage_path))  # layers that do not compose, a head not posable
     check_frames(frames, stage.GetStartTimeCode(), stage.GetEndTimeCode(),
                  stage.HasAuthoredTimeCodeRange())
     out_dir = Path(out_dir)
-    made = not out_dir.exists()
     check_writable(out_dir)
-    try:
-        return _render_into(stage_path, out_dir, frames, settings, choice, resume, quiet, log)
-    except BaseException:
-        if made:  # a failed render leaves no empty output folder behind
-            with contextlib.suppress(OSError):
-                out_dir.rmdir()
-        raise
-
-
-def _render_into(stage_path: Path, out_dir: Path, frames: list[int], settings: Settings,
-                 choice: Choice, resume: bool, quiet: bool, log) -> Result:
-    from .scene import shot_name
-
     shot = shot_name(stage_path)
     todo, skipped = [], []
     for f in frames:
         path = exr.frame_path(out_dir, shot, f)
-        # a frame made with other samples per pixel is not this render's frame
-        if resume and exr.is_complete(path, {"spp": settings.spp}) and _same_size(path, settings):
+        if resume and exr.is_complete(path) and _same_size(path, settings):
             skipped.append(path)
         else:
             todo.append(f)
             for stale in out_dir.glob(f".{path.stem}.*.tmp.exr"):  # left by a killed render
-                remove_tree(stale)
+                stale.unlink(missing_ok=True)
     result = Result([], skipped, choice.variant)
     if skipped:
         log(f"resume: {len(skipped)} complete frame(s) kept, {len(todo)} to render")
@@ -251,6 +241,8 @@ def _render_into(stage_path: Path, out_dir: Path, frames: list[int], settings: S
 
 
 def _same_size(path: Path, settings: Settings) -> bool:
+    """Whether a frame on disk has this render's size and samples per pixel (resume keeps it)."""
     header = exr.read_header(path)
     lo, hi = header["dataWindow"]
-    return (int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)) == (settings.width, settings.height)
+    return ((int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)) == (settings.width, settings.height)
+            and header.get("spp") == settings.spp)

@@ -35,6 +35,9 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
         if Sdf.Layer.FindOrOpenRelativeToLayer(root, sub) is None:
             raise StageError(f"cannot load its sublayer {sub}; the shot is incomplete without it",
                              str(path))
+    from diviseme.usd.validate.gate import refuse_unusable
+
+    refuse_unusable(stage, str(path))  # a reference missing, a head that cannot be posed
     return stage
 
 

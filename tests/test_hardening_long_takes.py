@@ -52,9 +52,17 @@ def long_silent_wav(path, minutes: float):
     return path
 
 
-def test_when_a_take_is_over_fifteen_minutes_then_sync_refuses_it_from_its_header(tmp_path, capsys):
+def test_when_a_take_is_over_fifteen_minutes_then_sync_refuses_it_from_its_header(tmp_path, capsys,
+                                                                                monkeypatch):
+    import diviseme.speech.audio as audio
+
     wav = long_silent_wav(tmp_path / "long.wav", 16)
     assert wav_seconds(wav) == pytest.approx(960.0)
+
+    def never(*_):
+        raise AssertionError("the samples of a take refused by its header were read")
+
+    monkeypatch.setattr(audio, "read_wav", never)
     out = tmp_path / "shot" / "shot.usda"
     assert cli(["sync", str(wav), "--transcript", "hello there", "-o", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()

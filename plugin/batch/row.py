@@ -7,6 +7,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 import stat
 import time
 from dataclasses import dataclass, replace
@@ -265,7 +266,7 @@ def frame_range(row: Row) -> tuple[int, int]:
         tracks = stages.tracks_for(row, utterance)
     finally:
         if scratch is not None:
-            remove_tree(scratch)
+            shutil.rmtree(scratch, ignore_errors=True)
     return tracks.start_frame, tracks.end_frame
 
 

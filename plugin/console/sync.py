@@ -58,7 +58,7 @@ def _body(args) -> int:
         if not 0.0 <= args.min_confidence <= 1.0:
             raise UsageError(f"--min-confidence {args.min_confidence} must be between 0 and 1")
     transcript, source = common.read_text_arg(args.transcript, args.transcript_file, "transcript")
-    audio = read_audio(args.audio, max_seconds=alignment.MAX_TAKE_SECONDS)
+    audio = read_audio(args.audio)
     floor = alignment.MIN_CONFIDENCE if args.min_confidence is None else args.min_confidence
     result = alignment.align(audio, transcript, unknown=args.unknown, source=args.audio,
                              min_confidence=floor)

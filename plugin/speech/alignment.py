@@ -14,7 +14,7 @@ from ..alphabets import to_sampa
 from ..errors import InputError, SpeechError
 from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
-from .audio import SILENCE_RMS, Audio
+from .audio import MAX_TAKE_SECONDS, SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
 
 #: The acoustic model's input rate and frame rate.
@@ -39,8 +39,6 @@ _SILPROB = 1.0
 #: Takes longer than this are aligned phone by phone in chunks of about CHUNK_SECONDS, cut
 #: in pauses found by a first, word-level pass over the whole take (see _Aligner.align_long).
 LONG_TAKE_SECONDS = 90.0
-#: The longest take sync aligns (peak memory grows about 0.4 GB each 10 minutes from 0.35 GB).
-MAX_TAKE_SECONDS = 15 * 60.0
 CHUNK_SECONDS = 30.0
 _BYTES_PER_FRAME = int(DECODER_RATE * FRAME) * 2  # 16-bit mono
 _FILLERS = re.compile(r"^(<s>|</s>|<sil>|\[.*\]|\+.*\+|sil)$", re.IGNORECASE)

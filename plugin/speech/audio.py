@@ -20,6 +20,9 @@ _PCM, _FLOAT, _EXTENSIBLE = 1, 3, 0xFFFE
 SILENCE_RMS = 10 ** (-70 / 20)
 #: samples decoded or summed at a time, so a long take needs no full-length temporaries
 BLOCK = 1 << 20
+#: The longest take read for alignment (sync's peak memory grows about 0.4 GB each 10 minutes
+#: from 0.35 GB; see docs/speech.md)
+MAX_TAKE_SECONDS = 15 * 60.0
 
 
 @dataclass(frozen=True)
@@ -77,11 +80,11 @@ def resample(samples: np.ndarray, rate_in: int, rate_out: int) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def read_audio(path: str | os.PathLike, max_seconds: float | None = None) -> Audio:
+def read_audio(path: str | os.PathLike, max_seconds: float | None = MAX_TAKE_SECONDS) -> Audio:
     """Read a WAV file, or any format ffmpeg reads (MP3, FLAC, ...) through imageio-ffmpeg.
 
-    With ``max_seconds``, a WAV whose header says it is longer is refused before its samples
-    are read.
+    A WAV whose header says it is longer than ``max_seconds`` (None: no limit) is refused
+    before its samples are read.
     """
     path = Path(path)
     if path.is_dir():
