@@ -17,7 +17,6 @@ of their own under the curves.
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 from . import common
@@ -63,22 +62,8 @@ def _body(args) -> int:
 
         plot_measurement(m, args.plot, motion=stage_motion(m))
         common.info(args, f"wrote {args.plot}")
-    if args.json:
-        sys.stdout.write(json.dumps(_finite(m.to_json_dict()), indent=1, allow_nan=False) + "\n")
-    else:
-        sys.stdout.write(_table(m))
+    sys.stdout.write(json.dumps(m.to_json_dict(), indent=1) + "\n" if args.json else _table(m))
     return 0
-
-
-def _finite(value):
-    """JSON has no NaN or infinity: a value that could not be measured is written as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:

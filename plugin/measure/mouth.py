@@ -17,7 +17,6 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from ..errors import InputError, StageError
 from ..usd.open_stage import open_stage
 from ..usd.schema import LANDMARKS_API, REQUIRED_LANDMARKS, read_landmarks, read_speech
-from ..usd.validate.gate import refuse_unusable
 
 FRAME_KEYS = ("frame", "time", "phoneme", "aperture_mm", "width_mm", "protrusion_mm")
 
@@ -164,6 +163,8 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
     """Measure the mouth at every frame of the stage (or at ``frames``)."""
     where = str(path)
     stage = open_stage(path)
+    from ..usd.validate.gate import refuse_unusable  # layers missing, a head not posable
+
     refuse_unusable(stage, where)
     prim = _face_mesh(stage, where, mesh)
     marks = read_landmarks(prim)
