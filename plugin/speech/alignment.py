@@ -14,7 +14,7 @@ from ..alphabets import to_sampa
 from ..errors import InputError, SpeechError
 from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
-from .audio import MAX_TAKE_SECONDS, SILENCE_RMS, Audio
+from .audio import SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
 
 #: The acoustic model's input rate and frame rate.
@@ -189,6 +189,8 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
     if audio.duration < 0.1:
         raise InputError(f"the audio is {audio.duration * 1000:.0f} ms long: too short to hold "
                          "speech", where)
+    from .audio import MAX_TAKE_SECONDS
+
     if audio.duration > MAX_TAKE_SECONDS:
         raise InputError(f"the take is {audio.duration / 60:.1f} minutes long; at most "
                          f"{MAX_TAKE_SECONDS / 60:g} minutes are aligned at once (split it at a "
