@@ -73,6 +73,26 @@ def check_frames(start_frame: int, count: int) -> None:
                          f"outside USD's int range [{MIN_FRAME}, {MAX_FRAME}]")
 
 
+def int_arg(text: str) -> int:
+    """argparse's ``type=int``, strictly: ASCII digits only ('1_0' and '１０' are refused)."""
+    import argparse
+
+    try:
+        return strict_int(text, "value")
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(exc.message) from None
+
+
+def float_arg(text: str) -> float:
+    """argparse's ``type=float``, strictly: ASCII decimal and finite."""
+    import argparse
+
+    try:
+        return strict_float(text, "value")
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(exc.message) from None
+
+
 def start_frame_arg(text: str) -> int:
     """argparse type for --start-frame: strict digits within USD's int range."""
     import argparse
@@ -89,4 +109,4 @@ def start_frame_arg(text: str) -> int:
 
 __all__ = ["MAX_UTTERANCE_SECONDS", "MIN_FPS", "MAX_FPS", "MIN_FRAME", "MAX_FRAME", "MAX_FRAMES",
            "strict_float", "strict_int", "check_time", "check_fps", "check_frames",
-           "start_frame_arg"]
+           "start_frame_arg", "int_arg", "float_arg"]

@@ -175,3 +175,22 @@ def test_when_a_manifest_value_is_unusable_then_it_is_listed_as_a_problem(tmp_pa
     write(tmp_path, "x.pho", PHO)
     with pytest.raises(ManifestError, match=message):
         read_manifest(write(tmp_path, "m.json", doc))
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["render", "shot.usda", "-o", "r", "--spp", "６４"], "argument --spp: value '６４' is not a whole number"),
+    (["batch", "m.csv", "-o", "out", "--jobs", "1_0"], "argument --jobs/-j: value '1_0' is not a whole number"),
+    (["sync", "a.wav", "--transcript", "hi", "--min-confidence", "nan", "-o", "s.usda"],
+     "argument --min-confidence: value 'nan' is not a finite number"),
+])
+def test_when_a_numeric_option_is_not_ascii_decimal_then_argparse_refuses_it(capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_:
+        cli(argv)
+    assert exit_.value.code == 2
+    assert message in one_error(capsys, argv[0])
+
+
+def test_when_an_emotion_degree_has_an_underscore_then_it_is_refused(pho, tmp_path, capsys):
+    assert cli(["tracks", str(pho), "--motion", "--emotion", "happy:0_5", "-o",
+                str(tmp_path / "t.csv")]) == 1
+    assert "emotion degree '0_5' must be a number in [0, 1]" in one_error(capsys, "tracks")

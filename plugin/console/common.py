@@ -7,7 +7,7 @@ import sys
 import traceback
 from collections.abc import Callable
 
-from ..bounds import start_frame_arg
+from ..bounds import float_arg, int_arg, start_frame_arg
 from ..errors import DivisemeError, SystemFailure
 
 
@@ -28,6 +28,8 @@ def parser(name: str, doc: str | None, epilog: str | None = None) -> argparse.Ar
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    p.register("type", int, int_arg)  # every type=int and type=float option parses strictly
+    p.register("type", float, float_arg)
     return p
 
 

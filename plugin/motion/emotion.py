@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..bounds import strict_float
 from ..datafiles import bundled, load_json
 from ..errors import DatabaseError, InputError
 
@@ -111,8 +112,8 @@ def parse_emotion(spec: str, emotions: EmotionSet | None = None,
     if not sep:
         return name, 1.0
     try:
-        degree = float(degree_text)
-    except ValueError:
+        degree = strict_float(degree_text, "emotion degree")  # no '0_5', no full-width digits
+    except InputError:
         degree = float("nan")
     if not _number_in(degree, 0.0, 1.0):
         raise InputError(f"emotion degree {degree_text!r} must be a number in [0, 1] "
