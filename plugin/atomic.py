@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import DivisemeError
+from .errors import DivisemeError, SystemFailure, describe_os_error
 
 
 def _umask() -> int:
@@ -31,15 +33,14 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None) -> Iterato
     """
     target = Path(target)
     folder = target.parent if str(target.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DivisemeError(f"cannot create output folder: {exc.strerror}", str(folder)) from None
+    made = make_folders(folder)
     ext = suffix if suffix is not None else "".join(target.suffixes[-1:])
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{ext}", dir=folder)
     except OSError as exc:
-        raise DivisemeError(f"cannot write {target.name} in this folder: {exc.strerror}", str(folder)) from None
+        remove_empty(made)
+        raise SystemFailure(f"cannot write {target.name} in this folder: {describe_os_error(exc)}",
+                            str(folder)) from None
     os.close(fd)
     tmp_path = Path(tmp)
     with contextlib.suppress(OSError):  # mkstemp makes 0600; outputs get the umask's mode
@@ -47,10 +48,44 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None) -> Iterato
     try:
         yield tmp_path
         os.replace(tmp_path, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp_path.unlink()
+        remove_empty(made)
+        if isinstance(exc, OSError):
+            named = exc.filename if exc.filename is not None else exc.filename2
+            where = str(named) if named is not None and str(named) != str(tmp_path) else str(target)
+            raise SystemFailure.from_os_error(exc, where) from None
         raise
+
+
+def make_folders(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; return those created, deepest first."""
+    missing = []
+    current = Path(folder)
+    while not os.path.lexists(current) and current != current.parent:
+        missing.append(current)
+        current = current.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:  # a file where a folder of the path should be
+        remove_empty(missing)
+        raise SystemFailure("cannot create the output folder: a file stands where a folder is "
+                            "wanted (ENOTDIR)", str(folder)) from None
+    except OSError as exc:
+        remove_empty(missing)
+        raise SystemFailure(f"cannot create the output folder: {describe_os_error(exc)}",
+                            str(exc.filename or folder)) from None
+    return missing
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove folders this run created, deepest first, while they are still empty."""
+    for made in folders:
+        try:
+            os.rmdir(made)
+        except OSError:
+            return
 
 
 def write_text(target: str | os.PathLike, text: str) -> Path:
@@ -89,3 +124,47 @@ def provisional(path: Path) -> Iterator[None]:
     if backup is not None:
         with contextlib.suppress(OSError):
             backup.unlink()
+
+
+def is_link(path: Path) -> bool:
+    """True for a symbolic link, dangling or not (never follows it)."""
+    try:
+        return stat.S_ISLNK(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def refuse_links(root: Path, path: Path, what: str = "path") -> None:
+    """Raise unless every component of ``path`` below ``root`` is a real folder or file."""
+    root, path = Path(root), Path(path)
+    current = root
+    for part in path.relative_to(root).parts:
+        current = current / part
+        if is_link(current):
+            raise DivisemeError(f"{what} is a symbolic link to {os.readlink(current)!r}; diviseme "
+                                "never writes or deletes through a link (remove the link)",
+                                str(current))
+
+
+def remove_tree(path: Path) -> None:
+    """Remove a folder or file without ever following a link: a link is unlinked, not its target."""
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return
+    if stat.S_ISDIR(mode):
+        shutil.rmtree(path, ignore_errors=True)  # fd-based on Linux: links inside are unlinked
+    else:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def regular_files(folder: Path) -> Iterator[Path]:
+    """Every regular file under ``folder`` in sorted order; links and their targets are skipped."""
+    for top, dirs, files in os.walk(folder, followlinks=False):
+        dirs.sort()
+        for name in sorted(files):
+            path = Path(top) / name
+            with contextlib.suppress(OSError):
+                if stat.S_ISREG(os.lstat(path).st_mode):
+                    yield path

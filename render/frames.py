@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from diviseme.errors import InputError, RenderError
+from diviseme.errors import DivisemeError, InputError, RenderError
 from diviseme.framerate import format_fps
 
 from . import exr
@@ -73,12 +73,21 @@ def check_frames(frames: list[int], start: float, end: float, has_range: bool) -
 
 
 def check_writable(folder: Path) -> None:
+    """Try a file in ``folder``; a folder made for the try is removed again (the first frame
+    makes it for good), so a render that fails leaves no empty output folder."""
+    from diviseme.atomic import make_folders, remove_empty
+
+    made: list[Path] = []
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        made = make_folders(folder)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".diviseme-write-test."):
             pass
     except OSError as exc:
         raise RenderError(f"cannot write frames here: {exc.strerror}", str(folder)) from None
+    except DivisemeError as exc:
+        raise RenderError(f"cannot write frames here: {exc.message}", exc.where) from None
+    finally:
+        remove_empty(made)
 
 
 def _depth_to_z(distance: np.ndarray, fov_x_deg: float) -> np.ndarray:
@@ -228,6 +237,8 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
             skipped.append(path)
         else:
             todo.append(f)
+            for stale in out_dir.glob(f".{path.stem}.*.tmp.exr"):  # left by a killed render
+                stale.unlink(missing_ok=True)
     result = Result([], skipped, choice.variant)
     if skipped:
         log(f"resume: {len(skipped)} complete frame(s) kept, {len(todo)} to render")
@@ -266,6 +277,8 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
 
 
 def _same_size(path: Path, settings: Settings) -> bool:
+    """Whether a frame on disk has this render's size and samples per pixel (resume keeps it)."""
     header = exr.read_header(path)
     lo, hi = header["dataWindow"]
-    return (int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)) == (settings.width, settings.height)
+    return ((int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)) == (settings.width, settings.height)
+            and header.get("spp") == settings.spp)

@@ -163,6 +163,9 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
     """Measure the mouth at every frame of the stage (or at ``frames``)."""
     where = str(path)
     stage = open_stage(path)
+    from ..usd.validate.gate import refuse_unusable  # layers missing, a head not posable
+
+    refuse_unusable(stage, where)
     prim = _face_mesh(stage, where, mesh)
     marks = read_landmarks(prim)
     missing = [n for n in REQUIRED_LANDMARKS if n not in marks]
