@@ -177,7 +177,7 @@ def test_when_the_shared_file_is_given_without_a_mapping_then_missing_aus_are_li
         bind_head(shared_data / "usd" / "blendshape-full-001.usda", DB.au_names,
                   used_action_units(DB))
     assert "missing 13 of the 13" in caught.value.message
-    assert "Its blendshapes: open, smile" in caught.value.message
+    assert "Its blendshapes: open (MouthOpen), smile (MouthSmile)" in caught.value.message
 
 
 def test_when_a_z_up_blender_export_is_mapped_then_the_shot_keeps_its_units(tmp_path,

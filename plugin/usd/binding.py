@@ -1,10 +1,18 @@
-"""Finding a head's SkelRoot, Skeleton and blendshapes, and binding the database's AUs to them."""
+"""Finding a head's SkelRoot, Skeleton and blendshapes, and binding the database's AUs to them.
+
+Each skinned mesh is bound through its own ``skel:blendShapes`` and ``skel:blendShapeTargets``.
+A shape is known by its BlendShape prim's name; DCC exporters give each mesh unique tokens
+for shared names (Blender: ``jawOpen`` on the face, ``jawOpen2`` on the tongue, ``jawOpen3``
+on the teeth), so one shape of a mapping becomes every token that targets a prim of that
+name, and the animation drives each mesh that has it.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from ..database import Database
@@ -12,10 +20,12 @@ from ..errors import StageError
 from .mapping import Mapping, ShapeMap, load_mapping
 from .open_stage import open_stage
 from .schema import AU_NAME as AU_NAME_ATTR
+from .schema import LANDMARKS_API
 
 ARKIT_HINT_SHAPES = ("jawOpen", "mouthFunnel", "mouthPucker", "mouthClose")
 
-__all__ = ["HeadBinding", "open_stage", "find_heads", "bind_head", "used_action_units"]
+__all__ = ["HeadBinding", "MeshShapes", "open_stage", "find_heads", "bind_head",
+           "used_action_units"]
 
 
 def where_of(path: str | Path | None, prim: Sdf.Path | str | None = None) -> str:
@@ -34,6 +44,22 @@ def used_action_units(db: Database) -> list[str]:
 
 
 @dataclass(frozen=True)
+class MeshShapes:
+    """One skinned mesh's blendshapes: its tokens and the BlendShape prim each one targets."""
+
+    mesh: Sdf.Path
+    tokens: tuple[str, ...]  # skel:blendShapes
+    shapes: tuple[str, ...]  # the BlendShape prim name of each token (the token when unresolved)
+    points: int = 0
+    landmarked: bool = False
+
+    def tokens_of(self, name: str) -> list[str]:
+        """This mesh's tokens for the shape ``name``: by prim name, else the token itself."""
+        found = [t for t, s in zip(self.tokens, self.shapes) if s == name]
+        return found or [t for t in self.tokens if t == name]
+
+
+@dataclass(frozen=True)
 class HeadBinding:
     """Where a head keeps what the animation binds to."""
 
@@ -41,8 +67,9 @@ class HeadBinding:
     skel_root: Sdf.Path
     skeleton: Sdf.Path
     meshes: tuple[Sdf.Path, ...]
-    shapes: tuple[str, ...]  # every skel:blendShapes name of the bound meshes, first seen first
+    shapes: tuple[str, ...]  # every shape (BlendShape prim name) of the bound meshes, first seen first
     au_shapes: dict[str, str] = field(default_factory=dict)  # diviseme:au:name -> shape name
+    mesh_shapes: tuple[MeshShapes, ...] = ()
     skeleton_has_binding_api: bool = True
     default_prim: str = ""
     meters_per_unit: float = 0.01
@@ -52,27 +79,94 @@ class HeadBinding:
     def where(self) -> str:
         return where_of(self.file, self.skel_root)
 
+    @property
+    def face_mesh(self) -> MeshShapes | None:
+        """The mesh with face landmarks, else the largest mesh that has blendshapes."""
+        marked = [m for m in self.mesh_shapes if m.landmarked]
+        pool = marked or list(self.mesh_shapes)
+        return max(pool, key=lambda m: m.points) if pool else None
+
+    @property
+    def shape_labels(self) -> list[str]:
+        """Each shape as a message names it: ``name``, or ``token (name)`` when no token is it."""
+        labels: dict[str, str] = {}
+        for mesh in self.mesh_shapes:
+            for token, name in zip(mesh.tokens, mesh.shapes):
+                if token == name or name not in labels:
+                    labels[name] = name if token == name else f"{token} ({name})"
+        return list(labels.values()) or list(self.shapes)
+
+    def tokens_of(self, name: str) -> list[str]:
+        """Every animation token that drives the shape ``name`` on some mesh, first seen first.
+
+        ``name`` is a BlendShape prim name (every mesh's token for it) or one mesh's own,
+        possibly suffixed, token (that token alone).
+        """
+        seen: dict[str, None] = {}
+        for mesh in self.mesh_shapes:
+            for token in mesh.tokens_of(name):
+                seen.setdefault(token, None)
+        if not seen and not self.mesh_shapes and name in self.shapes:
+            seen[name] = None
+        return list(seen)
+
+    def _expanded(self, mapping: Mapping) -> Mapping:
+        """The mapping with each shape replaced by the tokens that drive it on every mesh."""
+        targets = {au: tuple((token, gain) for shape, gain in pairs
+                             for token in self.tokens_of(shape))
+                   for au, pairs in mapping.targets.items()}
+        return Mapping(mapping.name, targets, mapping.where, mapping.optional)
+
+    def received(self, shape_map: ShapeMap, aus: list[str]) -> dict[str, list[str]]:
+        """Mesh path -> the AUs of ``aus`` that reach one of its shapes through ``shape_map``."""
+        column = {t: i for i, t in enumerate(shape_map.shape_names)}
+        out = {}
+        for mesh in self.mesh_shapes:
+            cols = [column[t] for t in mesh.tokens if t in column]
+            out[str(mesh.mesh)] = [au for au in aus if au in shape_map.au_names and cols and
+                                   np.any(shape_map.gains[shape_map.au_names.index(au), cols])]
+        return out
+
+    def _check_face(self, shape_map: ShapeMap, required: list[str]) -> ShapeMap:
+        face = self.face_mesh
+        if face is None or not required:
+            return shape_map
+        received = self.received(shape_map, required)
+        if received.get(str(face.mesh)):
+            return shape_map
+        lines = "; ".join(f"<{mesh}> {len(aus)} ({_listed(aus, 4) if aus else 'none'})"
+                          for mesh, aus in received.items())
+        raise StageError(
+            f"the face mesh <{face.mesh}> gets none of the {len(required)} mouth action units "
+            f"({shape_map.source}), so the face would not move. Mouth AUs each mesh receives: "
+            f"{lines}. Name the face's BlendShapes as the mapping does (its shapes: "
+            f"{_listed(face.shapes, 8)}), or give a mapping that names them", self.where)
+
     def shape_map(self, au_names: list[str], required: list[str],
                   mapping: Mapping | None = None) -> ShapeMap:
         """The AU -> shape gains for this head, or a StageError saying what is missing."""
         if mapping is not None:
-            absent = [s for s in mapping.shapes() if s not in self.shapes]
+            absent = [s for s in mapping.shapes() if not self.tokens_of(s)]
+            mapping = _without(mapping, [s for s in absent if s in mapping.optional])
+            absent = [s for s in absent if s not in mapping.optional]
             if absent:
                 raise StageError(
                     f"mapping {mapping.name!r} names {len(absent)} blendshape(s) that head "
                     f"{self.where} does not have: {', '.join(absent)}; its blendshapes: "
-                    f"{_listed(self.shapes)}", mapping.where)
+                    f"{_listed(self.shape_labels)}", mapping.where)
             unmapped = [au for au in required if not mapping.targets.get(au)]
             if unmapped:
                 raise StageError(
                     f"mapping {mapping.name!r} leaves {len(unmapped)} action unit(s) the "
                     f"database uses unmapped: {', '.join(unmapped)}", mapping.where)
-            return ShapeMap.from_mapping(mapping, au_names, f"mapping {mapping.name}")
+            shape_map = ShapeMap.from_mapping(self._expanded(mapping), au_names,
+                                              f"mapping {mapping.name}")
+            return self._check_face(shape_map, required)
         shape_of: dict[str, str] = {}
         for au in au_names:
             if au in self.au_shapes:
                 shape_of[au] = self.au_shapes[au]
-            elif au in self.shapes:
+            elif self.tokens_of(au):
                 shape_of[au] = au
         missing = [au for au in required if au not in shape_of]
         if missing:
@@ -83,10 +177,20 @@ class HeadBinding:
                 f"head is missing {len(missing)} of the {len(required)} action units the "
                 f"database uses: {', '.join(missing)}. Name blendshapes after them, apply "
                 f"DivisemeActionUnitAPI with {AU_NAME_ATTR} to the head's shapes, or give "
-                f"--mapping FILE. Its blendshapes: {_listed(self.shapes)}.{hint}", self.where)
+                f"--mapping FILE. Its blendshapes: {_listed(self.shape_labels)}.{hint}", self.where)
         source = "DivisemeActionUnitAPI" if any(au in self.au_shapes for au in shape_of) else "names"
         present = [au for au in au_names if au in shape_of]
-        return ShapeMap.from_mapping(Mapping.identity(present, shape_of, source), au_names, source)
+        identity = self._expanded(Mapping.identity(present, shape_of, source))
+        return self._check_face(ShapeMap.from_mapping(identity, au_names, source), required)
+
+
+def _without(mapping: Mapping, shapes: list[str]) -> Mapping:
+    """The mapping less the (optional) ``shapes`` a head lacks."""
+    if not shapes:
+        return mapping
+    targets = {au: tuple(p for p in pairs if p[0] not in shapes)
+               for au, pairs in mapping.targets.items()}
+    return Mapping(mapping.name, targets, mapping.where, mapping.optional)
 
 
 def _listed(names, limit: int = 12) -> str:
@@ -103,7 +207,7 @@ def _mesh_shapes(mesh: Usd.Prim) -> list[tuple[str, Sdf.Path | None]]:
 
 
 def _binding_for(stage: Usd.Stage, root: Usd.Prim, file: str | None) -> HeadBinding:
-    meshes, shapes, au_shapes, skeleton = [], {}, {}, None
+    meshes, shapes, au_shapes, skeleton, per_mesh = [], {}, {}, None, []
     for prim in Usd.PrimRange(root):
         if not prim.IsA(UsdGeom.PointBased):
             continue
@@ -111,13 +215,21 @@ def _binding_for(stage: Usd.Stage, root: Usd.Prim, file: str | None) -> HeadBind
         if not pairs:
             continue
         meshes.append(prim.GetPath())
-        for name, target in pairs:
-            shapes.setdefault(name, None)
+        tokens, names = [], []
+        for token, target in pairs:
             shape_prim = stage.GetPrimAtPath(target) if target is not None else None
+            name = shape_prim.GetName() if shape_prim else token
+            tokens.append(token)
+            names.append(name)
+            shapes.setdefault(name, None)
             attr = shape_prim.GetAttribute(AU_NAME_ATTR) if shape_prim else None
             au = attr.Get() if attr else None
             if au:
                 au_shapes.setdefault(str(au), name)
+        points = UsdGeom.PointBased(prim).GetPointsAttr().Get()
+        per_mesh.append(MeshShapes(prim.GetPath(), tuple(tokens), tuple(names),
+                                   len(points) if points is not None else 0,
+                                   prim.HasAPI(LANDMARKS_API)))
         skel = UsdSkel.BindingAPI(prim).GetInheritedSkeleton()
         if skeleton is None and skel:
             skeleton = skel.GetPrim()
@@ -140,6 +252,7 @@ def _binding_for(stage: Usd.Stage, root: Usd.Prim, file: str | None) -> HeadBind
         meshes=tuple(meshes),
         shapes=tuple(shapes),
         au_shapes=au_shapes,
+        mesh_shapes=tuple(per_mesh),
         skeleton_has_binding_api=skeleton.HasAPI(UsdSkel.BindingAPI),
         default_prim=default.GetName() if default else top.name,
         meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),

@@ -24,6 +24,7 @@ class Mapping:
     name: str
     targets: dict[str, tuple[tuple[str, float], ...]]
     where: str = "mapping"
+    optional: frozenset[str] = frozenset()  # shapes a head may lack (ARKit's tongueOut)
 
     def shapes(self) -> list[str]:
         """Every shape the mapping names, in the order it first names them."""
@@ -99,7 +100,8 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
     """A mapping from a file path or a bundled name (``arkit``), checked.
 
     Checks: the schema tag, every AU named is one of ``au_names`` (when given), every
-    shape a non-empty name with a finite gain in (0, 1]. Errors name the bad entry.
+    shape a non-empty name with a finite gain in (0, 1], ``optional_shapes`` a list of
+    names the mapping uses. Errors name the bad entry.
     """
     path = _find(spec)
     try:
@@ -134,7 +136,15 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
             else:
                 pairs.append((shape, float(gain)))
         targets[au] = tuple(pairs)
+    optional = data.get("optional_shapes", [])
+    used = {shape for pairs in targets.values() for shape, _ in pairs}
+    if not isinstance(optional, list) or not all(isinstance(o, str) for o in optional):
+        problems.append("optional_shapes: expected a list of shape names")
+        optional = []
+    else:
+        problems += [f"optional_shapes: {o!r} is not a shape the mapping uses"
+                     for o in optional if o not in used]
     if problems:
         raise StageError(f"{len(problems)} problem(s) in the mapping:\n  " + "\n  ".join(problems),
                          where)
-    return Mapping(str(data.get("name") or path.stem), targets, where)
+    return Mapping(str(data.get("name") or path.stem), targets, where, frozenset(optional))
