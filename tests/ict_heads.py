@@ -44,6 +44,10 @@ def marked_head(source: Path, target: Path, face: str = PARTS_FACE,
     """A layer over ``source`` (the asset untouched) that puts landmarks on its face mesh."""
     layer = Sdf.Layer.CreateNew(str(target))
     layer.subLayerPaths.append(str(source))
+    asset = Sdf.Layer.FindOrOpen(str(source))
+    for key in ("upAxis", "metersPerUnit", "defaultPrim"):  # stage metadata: root layer only
+        if asset.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, asset.pseudoRoot.GetInfo(key))
     stage = Usd.Stage.Open(layer)
     stage.SetEditTarget(layer)
     marks = landmarks or HAND_LANDMARKS

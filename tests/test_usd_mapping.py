@@ -12,7 +12,7 @@ from usd_test_heads import ARKIT_SHAPES, arkit_head, au_head, au_offsets, build_
 from diviseme.database import default_database
 from diviseme.errors import StageError
 from diviseme.generator import generate
-from diviseme.usd.binding import bind_head, used_action_units
+from diviseme.usd.binding import bind_head, mappable_names, used_action_units
 from diviseme.usd.mapping import bundled_mappings, load_mapping
 from diviseme.usd.shot import write_shot
 from diviseme.utterance import Utterance
@@ -48,8 +48,8 @@ def _anim_weights(shot, frame, skeleton="/Head/Skel"):
 
 def test_the_arkit_mapping_maps_every_au_onto_arkit_shapes():
     assert "arkit" in bundled_mappings()
-    mapping = load_mapping("arkit", DB.au_names)
-    assert set(mapping.targets) == set(DB.au_names)
+    mapping = load_mapping("arkit", mappable_names(DB.au_names))
+    assert set(mapping.targets) == set(mappable_names(DB.au_names))
     assert set(mapping.shapes()) <= set(ARKIT_SHAPES)
     # bilabials press without opening the jaw; the open vowel's AU opens it most
     assert "jawOpen" not in dict(mapping.targets["au02_lipsPressed"])

@@ -1,4 +1,6 @@
-"""Write a talking-head UsdSkel asset: the sample head, or one converted from CANDIDE-3.
+"""Write a talking-head UsdSkel asset (the sample head, CANDIDE-3), or check one.
+
+    diviseme head check HEAD [--mapping M] [--json]     the head validators, with advice
 
 Without --from-candide, builds the bundled sample head procedurally (numpy + USD):
 skeleton root/neck/head/jaw, face, teeth, tongue, eyes and mouth cavity, the 13 mouth
@@ -56,7 +58,16 @@ def _body(args) -> int:
     return 0
 
 
+#: ``diviseme head SUB ...`` -> module under diviseme.console
+SUBCOMMANDS = {"check": "head_check"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv and argv[0] in SUBCOMMANDS:
+        import importlib
+
+        module = importlib.import_module(f"diviseme.console.{SUBCOMMANDS[argv[0]]}")
+        return module.main(argv[1:])
     p = parser("head", __doc__)
     p.add_argument("-o", "--output", required=True, help="the head asset to write (.usda/.usdc)")
     p.add_argument("--from-candide", metavar="WFM", help="convert this CANDIDE-3 .wfm model")

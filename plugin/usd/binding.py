@@ -17,15 +17,15 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from ..database import Database
 from ..errors import StageError
-from .mapping import Mapping, ShapeMap, load_mapping
+from .mapping import Mapping, ShapeMap, load_mapping, mappable_names
 from .open_stage import open_stage
 from .schema import AU_NAME as AU_NAME_ATTR
 from .schema import LANDMARKS_API
 
 ARKIT_HINT_SHAPES = ("jawOpen", "mouthFunnel", "mouthPucker", "mouthClose")
 
-__all__ = ["HeadBinding", "MeshShapes", "open_stage", "find_heads", "bind_head",
-           "used_action_units"]
+__all__ = ["HeadBinding", "MeshShapes", "open_stage", "find_heads", "bind_head", "binding_for",
+           "mappable_names", "used_action_units"]
 
 
 def where_of(path: str | Path | None, prim: Sdf.Path | str | None = None) -> str:
@@ -206,7 +206,7 @@ def _mesh_shapes(mesh: Usd.Prim) -> list[tuple[str, Sdf.Path | None]]:
     return [(str(n), targets[i] if i < len(targets) else None) for i, n in enumerate(names)]
 
 
-def _binding_for(stage: Usd.Stage, root: Usd.Prim, file: str | None) -> HeadBinding:
+def binding_for(stage: Usd.Stage, root: Usd.Prim, file: str | None) -> HeadBinding:
     meshes, shapes, au_shapes, skeleton, per_mesh = [], {}, {}, None, []
     for prim in Usd.PrimRange(root):
         if not prim.IsA(UsdGeom.PointBased):
@@ -301,7 +301,7 @@ def bind_head(path: str | Path, au_names: list[str], required: list[str] | None 
     unbound: list[StageError] = []  # a usable rig whose shapes do not fit: the telling error
     for root in find_heads(stage, file, skel_root):
         try:
-            binding = _binding_for(stage, root, file)
+            binding = binding_for(stage, root, file)
         except StageError as exc:
             structural.append(exc)
             continue

@@ -14,7 +14,7 @@ from ..errors import DatabaseError, StageError
 SCHEMA = "diviseme.Mapping"
 MAPPINGS_DIR = DATA_DIR / "mappings"
 
-__all__ = ["Mapping", "ShapeMap", "load_mapping", "bundled_mappings", "SCHEMA"]
+__all__ = ["Mapping", "ShapeMap", "load_mapping", "bundled_mappings", "mappable_names", "SCHEMA"]
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,8 @@ class ShapeMap:
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, au_names: list[str], source: str) -> ShapeMap:
-        shapes = mapping.shapes()
+        driven = {shape for au in au_names for shape, _ in mapping.targets.get(au, ())}
+        shapes = [shape for shape in mapping.shapes() if shape in driven]
         column = {s: i for i, s in enumerate(shapes)}
         gains = np.zeros((len(au_names), len(shapes)), dtype=np.float64)
         for row, au in enumerate(au_names):
@@ -75,6 +76,13 @@ class ShapeMap:
                 out[:, col] += weights[:, row] * self.gains[row, col]
         np.clip(out, 0.0, 1.0, out=out)
         return np.round(out, 6).astype(np.float32)
+
+
+def mappable_names(au_names: list[str]) -> list[str]:
+    """``au_names`` and the living head's shapes (blinks, brows, emotion): what a mapping may map."""
+    from ..motion.emotion import default_emotion_set
+
+    return [*au_names, *[n for n in default_emotion_set().shape_names if n not in au_names]]
 
 
 def bundled_mappings() -> list[str]:
@@ -99,7 +107,8 @@ def _find(spec: str | Path) -> Path:
 def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping:
     """A mapping from a file path or a bundled name (``arkit``), checked.
 
-    Checks: the schema tag, every AU named is one of ``au_names`` (when given), every
+    Checks: the schema tag, every AU named is one of ``au_names`` or a living-head shape
+    (blinkLeft, browRaise, smile, ...; when ``au_names`` is given), every
     shape a non-empty name with a finite gain in (0, 1], ``optional_shapes`` a list of
     names the mapping uses. Errors name the bad entry.
     """
@@ -114,6 +123,8 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
         raise StageError("'action_units' must be an object: AU name -> {\"shapes\": "
                          "{shape: gain}}", where)
     problems: list[str] = []
+    if au_names is not None:
+        au_names = mappable_names(list(au_names))
     known = set(au_names or [])
     targets: dict[str, tuple[tuple[str, float], ...]] = {}
     for au, entry in raw.items():

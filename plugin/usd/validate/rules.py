@@ -16,6 +16,7 @@ from .. import schema as s
 from . import data_prims as data
 from . import skel
 from .findings import Finding
+from .head import HEAD_CHECKS, head_context, is_head_stage
 from .joints import check_joint_motion
 
 KEYWORD = "DivisemeValidators"
@@ -60,7 +61,17 @@ RULES = (
     Rule("diviseme:FaceLandmarks", "DivisemeFaceLandmarksAPI names the required landmarks and "
          "indexes real vertices of its mesh.", data.check_landmarks, (s.LANDMARKS_API,)),
 )
+
+
+def _head_rule(check: Callable) -> Callable:
+    """A head check as a stage validator: it runs on stages that hold no animation."""
+    return lambda stage: check(head_context(stage)) if is_head_stage(stage) else []
+
+
+RULES += tuple(Rule(name, doc + " (Head stages only: no time-sampled SkelAnimation.)",
+                    _head_rule(check), stage=True) for name, doc, check in HEAD_CHECKS)
 NAMES = tuple(rule.name for rule in RULES)
+HEAD_NAMES = tuple(name for name, _, _ in HEAD_CHECKS)
 _SEVERITY_TYPES = {"error": "Error", "warning": "Warn", "info": "Info"}
 
 
@@ -149,14 +160,15 @@ def _finding(error) -> Finding | None:
                    str(error.GetMessage()).strip(), name)
 
 
-def validate_stage(stage, diviseme: bool = True, usd: bool = True) -> list[Finding]:
-    """Run the chosen validators over a stage; findings sorted by prim path."""
+def validate_stage(stage, diviseme: bool = True, usd: bool = True,
+                   skip: Iterable[str] = ()) -> list[Finding]:
+    """Run the chosen validators (less those named in ``skip``); findings sorted by prim path."""
     from pxr import UsdValidation
 
     names = []
     if diviseme:
         register()
-        names += list(NAMES)
+        names += [n for n in NAMES if n not in set(skip)]
     if usd:
         names += usd_validator_names()
     if not names:
