@@ -4,11 +4,17 @@ Poses the face mesh (the one with DivisemeFaceLandmarksAPI) through USD's own Us
 blendshape and skinning queries at every frame of STAGE, and reports in millimetres (by
 the stage's metersPerUnit): the lip aperture (upper to lower inner lip centre), the mouth
 width (corner to corner) and the lip protrusion (forward travel of the lip centres from
-rest along the face's forward axis), with the phoneme sounding at each frame (from the
-animation's DivisemeSpeechAPI).
+rest along the face's forward axis) and the lip-teeth distance (lowerLipCenter to the
+upperIncisorEdge landmark of the upper-teeth mesh, "-" when the head names none), with the
+phoneme sounding at each frame (from the animation's DivisemeSpeechAPI).
 
 --json prints {"frames": [{"frame", "time", "phoneme", "aperture_mm", "width_mm",
-"protrusion_mm"}, ...], "peaks": ..., "rest": ..., "phonemes": ...}; otherwise a table.
+"protrusion_mm", "lip_teeth_mm"}, ...], "peaks": ..., "rest": ..., "phonemes": ...};
+otherwise a table.
+--check judges every phone against the articulation table (data/articulation.json, or
+--table FILE) at the frame nearest its centre, reports each frame that leaves it (phoneme,
+frame, value, range) and exits 1 if any does; with --json the judgements are added under
+"check".
 --plot draws the three curves over the phoneme timeline into a PNG; when the animation
 holds the living head (emotion, brow and blink shapes, joint rotations), they get lanes
 of their own under the curves.
@@ -26,6 +32,7 @@ examples:
   diviseme measure sample_stages/shots/affluence/shot.usda
   diviseme measure shot.usda --json > mouth.json
   diviseme measure shot.usda --plot mouth.png --frames 1001-1048
+  diviseme measure shot.usda --check
 """
 
 
@@ -38,16 +45,21 @@ def build_parser():
                    help="the face mesh prim (default: the first with DivisemeFaceLandmarksAPI)")
     p.add_argument("--frames", default=None, metavar="RANGE",
                    help="frames to measure, e.g. 1001-1072x2 (default: the stage's range)")
+    p.add_argument("--check", action="store_true",
+                   help="judge each phone against the articulation table; exit 1 on a departure")
+    p.add_argument("--table", default=None, metavar="FILE",
+                   help="the articulation table for --check (default: the bundled one)")
     p.add_argument("-q", "--quiet", action="store_true", help="no status lines on stderr")
     return p
 
 
 def _table(m) -> str:
     lines = [f"{'frame':>6} {'time':>8} {'phoneme':>7} {'aperture':>9} {'width':>8} "
-             f"{'protrusion':>10}   (mm)"]
+             f"{'protrusion':>10} {'lip-teeth':>9}   (mm)"]
     for f in m.frames:
+        teeth = "-" if f.lip_teeth_mm is None else f"{f.lip_teeth_mm:.2f}"
         lines.append(f"{f.frame:>6} {f.time:>8.3f} {f.phoneme or '-':>7} {f.aperture_mm:>9.2f} "
-                     f"{f.width_mm:>8.2f} {f.protrusion_mm:>10.2f}")
+                     f"{f.width_mm:>8.2f} {f.protrusion_mm:>10.2f} {teeth:>9}")
     return "\n".join(lines) + "\n"
 
 
@@ -56,14 +68,35 @@ def _body(args) -> int:
     from ..measure.mouth import measure_stage
 
     frames = parse_frame_range(args.frames) if args.frames else None
+    table = None
+    if args.check or args.table:
+        from ..articulation import load_articulation
+
+        table = load_articulation(args.table)
     m = measure_stage(args.stage, mesh=args.mesh, frames=frames)
     if args.plot:
         from ..measure.plot import plot_measurement, stage_motion
 
         plot_measurement(m, args.plot, motion=stage_motion(m))
         common.info(args, f"wrote {args.plot}")
-    sys.stdout.write(json.dumps(m.to_json_dict(), indent=1) + "\n" if args.json else _table(m))
-    return 0
+    if table is None:
+        sys.stdout.write(json.dumps(m.to_json_dict(), indent=1) + "\n" if args.json else _table(m))
+        return 0
+    from ..measure.check import judge
+
+    judged = judge(m, table)
+    failed = [j for j in judged if not j.ok]
+    if args.json:
+        data = m.to_json_dict()
+        data["check"] = {"judged": len(judged), "departures": len(failed),
+                         "judgements": [j.to_dict() for j in judged]}
+        sys.stdout.write(json.dumps(data, indent=1) + "\n")
+    else:
+        for j in failed:
+            print(f"{args.stage}: {j.describe()}")
+        print(f"{args.stage}: {len(judged) - len(failed)} of {len(judged)} judgements met the "
+              f"articulation table ({len(failed)} departures)")
+    return 1 if failed else 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,13 +11,13 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 from ..atomic import atomic_path
 from ..errors import StageError
 from ..measure.skinning import smooth_normals
-from ..usd.schema import REQUIRED_LANDMARKS
+from ..usd.schema import REQUIRED_LANDMARKS, TEETH_LANDMARKS
 from .geometry import MeshData
 
 __all__ = ["JOINTS", "ShapeInfo", "Skinning", "define_head", "export_stage", "rounded"]
 
 JOINTS = ["root", "root/neck", "root/neck/head", "root/neck/head/jaw"]
-LANDMARKS = list(REQUIRED_LANDMARKS)
+LANDMARKS = [*REQUIRED_LANDMARKS, *TEETH_LANDMARKS]
 
 
 @dataclass
@@ -198,8 +198,8 @@ def define_head(
                 mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition
             )
         _bind_shapes(stage, mesh, name, shapes, apply_action_unit)
-        if name == "Face":
-            names = [n for n in LANDMARKS if f"landmark:{n}" in part.tags]
+        names = [n for n in LANDMARKS if f"landmark:{n}" in part.tags]
+        if names:
             apply_landmarks(
                 mesh.GetPrim(), names, [int(part.tags[f"landmark:{n}"][0]) for n in names]
             )

@@ -83,6 +83,7 @@ def build_teeth(name: str, teeth: dict, upper: bool) -> MeshData:
     depths = [0.32, 0.34, 0.5, 0.65, 0.7]
     inset = 0.0 if upper else 0.28
     all_pts, all_counts, all_idx, offset = [], [], [], 0
+    count = teeth["count_per_side"]  # the first tooth of each side is a central incisor
     for sign in (1.0, -1.0):
         x = 0.0
         for w, d in zip(widths[: teeth["count_per_side"]], depths):
@@ -101,7 +102,21 @@ def build_teeth(name: str, teeth: dict, upper: bool) -> MeshData:
             offset += len(pts)
     pts = np.concatenate(all_pts)
     st = np.zeros((len(pts), 2))
-    return MeshData(name, pts, np.concatenate(all_counts), np.concatenate(all_idx), st)
+    mesh = MeshData(name, pts, np.concatenate(all_counts), np.concatenate(all_idx), st)
+    if upper:
+        sizes = [len(p) for p in all_pts]
+        starts = np.concatenate([[0], np.cumsum(sizes)])
+        central = np.concatenate([np.arange(starts[i], starts[i + 1]) for i in (0, count)])
+        mesh.tags["landmark:upperIncisorEdge"] = np.array([incisor_edge(pts, central)])
+    return mesh
+
+
+def incisor_edge(points: np.ndarray, central: np.ndarray) -> int:
+    """Index of the point that best stands for the middle of the central incisors' cutting
+    edge (``central``: their point indices): low, in front and near the midline."""
+    sel = points[central]
+    score = (sel[:, 1] - sel[:, 1].min()) + (sel[:, 2].max() - sel[:, 2]) + 0.5 * np.abs(sel[:, 0])
+    return int(central[np.argmin(score)])
 
 
 def build_tongue(teeth: dict) -> MeshData:

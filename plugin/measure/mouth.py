@@ -1,4 +1,4 @@
-"""Mouth measurements of a posed face: lip aperture, mouth width, protrusion, in millimetres.
+"""Mouth measurements of a posed face: lip aperture, width, protrusion, lip-teeth distance (mm).
 
 The face is posed by USD's own UsdSkel code at every frame: the SkelAnimation's weights
 are remapped to the mesh by its SkinningQuery, applied by BlendShapeQuery, and skinned
@@ -16,9 +16,18 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..errors import InputError, StageError
 from ..usd.open_stage import open_stage
-from ..usd.schema import LANDMARKS_API, REQUIRED_LANDMARKS, read_landmarks, read_speech
+from ..usd.schema import (
+    INCISOR_EDGE,
+    LANDMARKS_API,
+    REQUIRED_LANDMARKS,
+    TEETH_LANDMARKS,
+    Speech,
+    read_landmarks,
+    read_speech,
+)
 
-FRAME_KEYS = ("frame", "time", "phoneme", "aperture_mm", "width_mm", "protrusion_mm")
+FRAME_KEYS = ("frame", "time", "phoneme", "aperture_mm", "width_mm", "protrusion_mm",
+              "lip_teeth_mm")
 
 __all__ = ["FrameMeasure", "Measurement", "measure_stage", "FRAME_KEYS"]
 
@@ -31,11 +40,13 @@ class FrameMeasure:
     aperture_mm: float
     width_mm: float
     protrusion_mm: float
+    lip_teeth_mm: float | None = None  # lowerLipCenter to upperIncisorEdge; None without it
 
     def to_dict(self) -> dict:
         return {"frame": self.frame, "time": round(self.time, 6), "phoneme": self.phoneme,
                 "aperture_mm": round(self.aperture_mm, 4), "width_mm": round(self.width_mm, 4),
-                "protrusion_mm": round(self.protrusion_mm, 4)}
+                "protrusion_mm": round(self.protrusion_mm, 4),
+                "lip_teeth_mm": None if self.lip_teeth_mm is None else round(self.lip_teeth_mm, 4)}
 
 
 @dataclass
@@ -51,23 +62,26 @@ class Measurement:
     rest: dict[str, float] = field(default_factory=dict)
     animation: str | None = None  # the SkelAnimation posing the face (prim path)
     skeleton: str | None = None  # its Skeleton (prim path)
+    teeth: str | None = None  # the mesh carrying upperIncisorEdge (prim path)
+    speech: Speech | None = None  # the animation's DivisemeSpeechAPI data
 
     def column(self, key: str) -> np.ndarray:
-        return np.array([getattr(f, key) for f in self.frames], dtype=np.float64)
+        return np.array([np.nan if getattr(f, key) is None else getattr(f, key)
+                         for f in self.frames], dtype=np.float64)
 
     def to_json_dict(self) -> dict:
         def peak(key):
             values = self.column(key)
-            if not len(values):
+            if not len(values) or np.isnan(values).all():
                 return None
-            i = int(np.argmax(values))
+            i = int(np.nanargmax(values))
             return {"value": round(float(values[i]), 4), "frame": self.frames[i].frame,
                     "phoneme": self.frames[i].phoneme}
 
         return {
             "stage": self.stage, "mesh": self.mesh, "fps": self.fps,
             "start_frame": self.start_frame, "end_frame": self.end_frame,
-            "meters_per_unit": self.meters_per_unit, "units": "mm",
+            "meters_per_unit": self.meters_per_unit, "units": "mm", "teeth": self.teeth,
             "rest": {k: round(v, 4) for k, v in self.rest.items()},
             "peaks": {k: peak(k) for k in ("aperture_mm", "width_mm", "protrusion_mm")},
             "phonemes": [{"symbol": s, "start": round(a, 6), "end": round(b, 6)}
@@ -84,9 +98,22 @@ def _face_mesh(stage: Usd.Stage, where: str, mesh: str | None) -> Usd.Prim:
         return prim
     for prim in stage.Traverse():
         if prim.HasAPI(LANDMARKS_API) or prim.HasAttribute("diviseme:landmarks:names"):
+            names = set(prim.GetAttribute("diviseme:landmarks:names").Get() or [])
+            if names and names <= set(TEETH_LANDMARKS):
+                continue  # the upper-teeth mesh
             return prim
     raise StageError(f"no mesh carries {LANDMARKS_API}: measuring needs the landmarks "
                      f"{', '.join(REQUIRED_LANDMARKS)} on the face mesh", where)
+
+
+def _teeth_mesh(stage: Usd.Stage) -> tuple[Usd.Prim, int] | None:
+    """The mesh naming upperIncisorEdge and that point's index, or None."""
+    for prim in stage.Traverse():
+        if prim.HasAPI(LANDMARKS_API):
+            marks = read_landmarks(prim)
+            if INCISOR_EDGE in marks:
+                return prim, marks[INCISOR_EDGE]
+    return None
 
 
 def _skinning_query(stage: Usd.Stage, prim: Usd.Prim, where: str):
@@ -109,6 +136,7 @@ class _Poser:
     def __init__(self, stage: Usd.Stage, prim: Usd.Prim, where: str):
         self.prim = prim
         self.skel_query, self.skinning = _skinning_query(stage, prim, where)
+        self.mesh_xform = UsdGeom.Xformable(prim)
         self.anim = self.skel_query.GetAnimQuery()
         self.points_attr = UsdGeom.PointBased(prim).GetPointsAttr()
         self.shapes = None
@@ -118,7 +146,6 @@ class _Poser:
             self.offsets = self.shapes.ComputeSubShapePointOffsets()
         self.n_shapes = len(self.skinning.GetBlendShapeOrder() or [])
         self.skel_xform = UsdGeom.Xformable(self.skel_query.GetSkeleton().GetPrim())
-        self.mesh_xform = UsdGeom.Xformable(prim)
 
     def pose(self, time: Usd.TimeCode, rest: bool = False) -> np.ndarray:
         points = Vt.Vec3fArray(self.points_attr.Get(time))
@@ -174,6 +201,14 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
     if bad:
         raise StageError(f"landmark indices outside the mesh's {count} points: {bad}",
                          f"{where} <{prim.GetPath()}>")
+    teeth = _teeth_mesh(stage)
+    teeth_poser = None
+    if teeth is not None:
+        teeth_count = len(UsdGeom.PointBased(teeth[0]).GetPointsAttr().Get() or [])
+        if not 0 <= teeth[1] < teeth_count:
+            raise StageError(f"{INCISOR_EDGE} index {teeth[1]} is outside the mesh's "
+                             f"{teeth_count} points", f"{where} <{teeth[0].GetPath()}>")
+        teeth_poser = _Poser(stage, teeth[0], where)
     speech = read_speech(poser.anim.GetPrim()) if poser.anim else None
     fps = stage.GetTimeCodesPerSecond()
     start = int(math.floor(stage.GetStartTimeCode()))
@@ -195,6 +230,9 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
                          float(UsdGeom.GetStageMetersPerUnit(stage)))
     if speech is not None:
         result.phonemes = list(zip(speech.phonemes, speech.starts, speech.ends))
+        result.speech = speech
+    if teeth is not None:
+        result.teeth = str(teeth[0].GetPath())
     if poser.anim:
         result.animation = str(poser.anim.GetPrim().GetPath())
         result.skeleton = str(poser.skel_query.GetSkeleton().GetPrim().GetPath())
@@ -205,16 +243,24 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
         forward = _forward(rest, up)
         travel = [(posed[n] - rest[n]).dot(forward) for n in ("upperLipCenter", "lowerLipCenter")]
         seconds = (frame - first) / fps if fps else 0.0
+        lip_teeth = None
+        if teeth_poser is not None:
+            edge = teeth_poser.pose(time)[teeth[1]]
+            lip_teeth = float(np.linalg.norm(posed["lowerLipCenter"] - edge)) * to_mm
         result.frames.append(FrameMeasure(
             frame=int(frame), time=float(seconds),
             phoneme=speech.phoneme_at(seconds) if speech is not None else None,
             aperture_mm=float(np.linalg.norm(posed["upperLipCenter"] - posed["lowerLipCenter"])) * to_mm,
             width_mm=float(np.linalg.norm(posed["mouthCornerLeft"] - posed["mouthCornerRight"])) * to_mm,
             protrusion_mm=float(np.mean(travel)) * to_mm,
+            lip_teeth_mm=lip_teeth,
         ))
         if not result.rest:
             result.rest = {
                 "aperture_mm": float(np.linalg.norm(rest["upperLipCenter"] - rest["lowerLipCenter"])) * to_mm,
                 "width_mm": float(np.linalg.norm(rest["mouthCornerLeft"] - rest["mouthCornerRight"])) * to_mm,
             }
+            if teeth_poser is not None:
+                edge = teeth_poser.pose(time, rest=True)[teeth[1]]
+                result.rest["lip_teeth_mm"] = float(np.linalg.norm(rest["lowerLipCenter"] - edge)) * to_mm
     return result

@@ -46,6 +46,9 @@ LANDMARK_NAMES = "diviseme:landmarks:names"
 LANDMARK_INDICES = "diviseme:landmarks:indices"
 REQUIRED_LANDMARKS = ("upperLipCenter", "lowerLipCenter", "mouthCornerLeft",
                       "mouthCornerRight", "chin", "noseTip")
+#: on the upper-teeth mesh: the middle of the upper incisors' cutting edge
+INCISOR_EDGE = "upperIncisorEdge"
+TEETH_LANDMARKS = (INCISOR_EDGE,)
 
 # DivisemeDatabase
 DB_NAME = "diviseme:database:name"
