@@ -31,6 +31,10 @@ HAND_LANDMARKS = {
     "noseTip": 4841,          # (0, 0.091, 13.088)
 }
 
+# the edge of the upper left central incisor next to the midline (Teeth point = ICT - 17039)
+HAND_INCISOR = {"mesh": PARTS_TEETH, "point": 1036}  # (0.054, -3.519, 10.632)
+TEETH_OFFSET = 17039
+
 
 def ict_path(shared_data: Path, which: Path) -> Path:
     path = shared_data / which
@@ -40,8 +44,9 @@ def ict_path(shared_data: Path, which: Path) -> Path:
 
 
 def marked_head(source: Path, target: Path, face: str = PARTS_FACE,
-                landmarks: dict[str, int] | None = None) -> Path:
-    """A layer over ``source`` (the asset untouched) that puts landmarks on its face mesh."""
+                landmarks: dict[str, int] | None = None, incisor: bool = False) -> Path:
+    """A layer over ``source`` (the asset untouched) that puts landmarks on its face mesh,
+    and with ``incisor`` upperIncisorEdge on the teeth (on the face of the one-mesh head)."""
     layer = Sdf.Layer.CreateNew(str(target))
     layer.subLayerPaths.append(str(source))
     asset = Sdf.Layer.FindOrOpen(str(source))
@@ -51,6 +56,12 @@ def marked_head(source: Path, target: Path, face: str = PARTS_FACE,
     stage = Usd.Stage.Open(layer)
     stage.SetEditTarget(layer)
     marks = landmarks or HAND_LANDMARKS
+    marks = dict(marks)
+    if incisor and face != PARTS_FACE:
+        marks["upperIncisorEdge"] = HAND_INCISOR["point"] + TEETH_OFFSET
     schema.apply_landmarks(stage.GetPrimAtPath(face), list(marks), list(marks.values()))
+    if incisor and face == PARTS_FACE:
+        schema.apply_landmarks(stage.GetPrimAtPath(HAND_INCISOR["mesh"]), ["upperIncisorEdge"],
+                               [HAND_INCISOR["point"]])
     layer.Save()
     return target

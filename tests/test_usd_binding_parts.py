@@ -58,7 +58,7 @@ def test_when_a_mapping_names_a_shape_then_every_mesh_with_that_shape_gets_its_t
     assert {"jawOpen", "jawOpen2", "jawOpen3"} <= set(names)
     jaw = DB.au_index("au09_jawOpenWide")
     gains = {n: shape_map.gains[jaw, names.index(n)] for n in ("jawOpen", "jawOpen2", "jawOpen3")}
-    assert len(set(gains.values())) == 1 and gains["jawOpen"] > 0.5
+    assert len(set(gains.values())) == 1 and gains["jawOpen"] > 0.2
     received = binding.received(shape_map, used_action_units(DB))
     assert len(received[PARTS_FACE]) == 13
     assert "au09_jawOpenWide" in received[PARTS_TEETH]

@@ -59,7 +59,8 @@ def _body(args) -> int:
 
 
 #: ``diviseme head SUB ...`` -> module under diviseme.console
-SUBCOMMANDS = {"check": "head_check"}
+SUBCOMMANDS = {"check": "head_check", "landmarks": "head_landmarks",
+               "calibrate": "head_calibrate"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,100 @@
+"""Calibrate a mapping on a head: gains that make each AU meet the articulation table.
+
+Measures what each shape the mapping names does to the head's landmarks (through
+UsdSkel), speaks every phoneme of the articulation table (data/articulation.json) in a few
+contexts, and solves the mapping's gains (non-negative, at most 1, on the shapes it
+already uses) so that the frames the table judges meet it with a margin. Prints the
+before/after values in mm per AU and per phoneme class, says which living-head features
+the head lacks, and writes the calibrated mapping (the input's reasons kept). The head
+needs face landmarks (diviseme head landmarks), and upperIncisorEdge for the labiodentals.
+
+examples:
+  diviseme head landmarks avatar.usdc --mapping arkit -o avatar.landmarks.usda
+  diviseme head calibrate avatar.landmarks.usda --mapping arkit -o avatar.mapping.json
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .common import info, parser, run
+
+NAME = "head calibrate"
+
+
+def _fmt(value) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def _print_tables(result, summary) -> None:
+    keys = ("aperture_mm", "width_ratio", "protrusion_mm", "lip_teeth_mm")
+    print("per AU at weight 1 (before -> after): aperture mm, width ratio, protrusion mm, "
+          "lip-teeth mm")
+    for au in result.au_names:
+        b, a = result.au_values(result.before, au), result.au_values(result.after, au)
+        cells = "  ".join(f"{_fmt(b[k]):>6} -> {_fmt(a[k]):<6}" for k in keys)
+        print(f"  {au:<26} {cells}")
+    print("per phoneme class at the judged frames (min..max, passes):")
+    for row in summary:
+        sides = []
+        for when in ("before", "after"):
+            s = row[when]
+            span = f"{s['min']:.2f}..{s['max']:.2f}" if s["n"] else "unmeasured"
+            sides.append(f"{span} ({s['ok']}/{s['n']})")
+        print(f"  {row['class']:<15} {row['quantity']:<14} {row['range']:<9} "
+              f"{sides[0]:<22} -> {sides[1]}")
+
+
+def _body(args) -> int:
+    from ..atomic import write_text
+    from ..database import default_database
+    from ..datafiles import load_json
+    from ..heads.calibrate import calibrate, class_summary, mapping_document, mapping_text
+    from ..usd.binding import bind_head
+    from ..usd.mapping import SCHEMA, _find, load_mapping
+    from ..usd.open_stage import open_stage
+    from ..usd.validate.head import check_living, head_context
+
+    db = default_database()
+    stage = open_stage(args.head)
+    mapping = load_mapping(args.mapping, db.au_names)
+    raw = load_json(_find(args.mapping), SCHEMA)
+    binding, _ = bind_head(args.head, db.au_names, mapping=mapping, stage=stage)
+    result = calibrate(stage, binding, mapping, db.au_names)
+    summary = class_summary(result)
+    doc = mapping_document(raw, result, mapping, Path(args.head).name)
+    write_text(args.output, mapping_text(doc))
+    failing = len(result.failures(result.after))
+    if args.json:
+        print(json.dumps({"head": args.head, "mapping": args.mapping, "output": args.output,
+                          "cost": {"before": result.cost[0], "after": result.cost[1]},
+                          "failing_frames": failing, "classes": summary,
+                          "notes": result.notes}, indent=2))
+    else:
+        _print_tables(result, summary)
+        for note in result.notes:
+            print(f"note: {note}")
+        ctx = head_context(stage, mapping)
+        for f in check_living(ctx):
+            print(f"off: {f.message}")
+    info(args, f"diviseme {NAME}: wrote {args.output}: {failing} judged frame(s) still outside "
+               f"the table (cost {result.cost[0]:.2f} -> {result.cost[1]:.2f})")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = parser(NAME, __doc__)
+    p.add_argument("head", metavar="HEAD", help="the head (with landmarks) to calibrate on")
+    p.add_argument("--mapping", required=True, metavar="M",
+                   help="the mapping to calibrate: a JSON file or a bundled name (arkit)")
+    p.add_argument("-o", "--output", required=True, metavar="MAPPING.json",
+                   help="the calibrated mapping to write")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("-q", "--quiet", action="store_true", help="no status line on stderr")
+    return run(NAME, _body, p.parse_args(argv))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,257 @@
+"""Finding a head's landmarks from its geometry and shapes, written as a layer over the asset.
+
+The lips are found where the mesh parts when the mouth opens: pairs of points that lie
+together at rest and far apart with the jaw open (au09_jawOpenWide, through the head's
+mapping) are the lip seam, its upper and lower halves told apart by how far each point
+drops. The corners are the seam's ends across the face, the lip centres its points on
+the midline (the most forward of each lip), the chin the most forward-down midline point
+that follows the jaw, the nose tip the most forward midline point above the mouth, and
+upperIncisorEdge the lowest point behind the lips on the midline that stays put when the
+jaw opens. Everything is posed through UsdSkel (diviseme.heads.calibrate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import StageError
+from ..usd.schema import INCISOR_EDGE, REQUIRED_LANDMARKS
+from .calibrate import pose_points
+
+OPEN_AU = "au09_jawOpenWide"
+#: Points at most this far apart at rest (mm) may be the two lips of a closed mouth.
+SEAM_REST_MM = 4.0
+#: A seam pair separates by at least this share of the widest separation when the jaw opens.
+SEAM_SHARE = 0.2
+#: The corners end the part of the seam whose lips lie this close at rest (mm), or within
+#: this factor of the lip centres' rest gap when the mouth rests open.
+CORNER_GAP_MM = 1.5
+CORNER_GAP_FACTOR = 1.5
+#: The midline band (mm either side) where the lip centres, chin and nose tip are looked for.
+MIDLINE_MM = 1.5
+#: A point that moves less than this (mm) with the jaw open stays put (the upper teeth).
+STILL_MM = 0.5
+
+__all__ = ["FoundLandmarks", "find_landmarks", "landmark_layer", "plot_landmarks"]
+
+
+@dataclass
+class FoundLandmarks:
+    """Landmark -> (mesh path, point index), with the world positions and the frame used."""
+
+    marks: dict[str, tuple[str, int]]
+    positions: dict[str, np.ndarray]
+    up: np.ndarray
+    left: np.ndarray
+    forward: np.ndarray
+    face_points: np.ndarray
+    to_mm: float
+
+
+def _opening(binding, shape_map, mesh) -> dict[str, float]:
+    """Token -> weight of ``mesh`` with the widest opening AU at 1."""
+    row = shape_map.gains[shape_map.au_names.index(OPEN_AU)]
+    weights = {t: float(min(1.0, g)) for t, g in zip(shape_map.shape_names, row) if g > 0}
+    return {t: w for t, w in weights.items() if t in mesh.tokens}
+
+
+def find_landmarks(stage, binding, shape_map) -> FoundLandmarks:
+    """The six face landmarks (and upperIncisorEdge when teeth are found) of a bound head."""
+    from pxr import UsdGeom
+    from scipy.spatial import cKDTree
+
+    face = binding.face_mesh
+    prim = stage.GetPrimAtPath(face.mesh)
+    where = str(face.mesh)
+    if OPEN_AU not in shape_map.au_names:
+        raise StageError(f"finding the lips needs {OPEN_AU}, which this head does not bind", where)
+    to_mm = UsdGeom.GetStageMetersPerUnit(stage) * 1000.0
+    rest, opened = pose_points(stage, prim, [{}, _opening(binding, shape_map, face)])
+    moved = np.linalg.norm(opened - rest, axis=1) * to_mm
+    if moved.max() < 2.0:
+        raise StageError(f"{OPEN_AU} moves the face mesh {moved.max():.2f} mm at most: its "
+                         "shapes move nothing, so the lips cannot be found from them", where)
+    skin = _largest_component(prim, len(rest))
+    pairs = np.array(sorted(cKDTree(rest[skin]).query_pairs(SEAM_REST_MM / to_mm)),
+                     dtype=np.int64).reshape(-1, 2)
+    pairs = skin[pairs]
+    if not len(pairs):
+        raise StageError("no points lie within 4 mm of each other: the mesh is too coarse "
+                         "to find the lips on", where)
+    gap = np.linalg.norm(rest[pairs[:, 0]] - rest[pairs[:, 1]], axis=1) * to_mm
+    sep = np.linalg.norm(opened[pairs[:, 0]] - opened[pairs[:, 1]], axis=1) * to_mm - gap
+    seam = pairs[sep > SEAM_SHARE * sep.max()]
+    up = np.array([0.0, 0.0, 1.0]) if UsdGeom.GetStageUpAxis(stage) == "Z" else np.array(
+        [0.0, 1.0, 0.0])
+    drop = (opened - rest) @ up
+    lower_first = drop[seam[:, 0]] < drop[seam[:, 1]]
+    lower = np.unique(np.where(lower_first, seam[:, 0], seam[:, 1]))
+    upper = np.unique(np.where(lower_first, seam[:, 1], seam[:, 0]))
+    centre = rest[np.union1d(lower, upper)].mean(axis=0)
+    ahead = centre - rest.mean(axis=0)
+    ahead -= up * (ahead @ up)
+    forward = ahead / np.linalg.norm(ahead)
+    left = np.cross(up, forward)  # the subject's left: +X for a face looking +Z with Y up
+
+    def on_midline(ids, origin, band=MIDLINE_MM):
+        ids = np.asarray(ids)
+        return ids[np.abs((rest[ids] - origin) @ left) * to_mm <= band]
+
+    def most(ids, direction, what):
+        if not len(ids):
+            raise StageError(f"found no point for {what} on the face's midline", where)
+        return int(ids[np.argmax(rest[ids] @ direction)])
+
+    # the lip centres: the pair of the seam on the midline that lies closest at rest
+    ups = np.where(lower_first, seam[:, 1], seam[:, 0])
+    lows = np.where(lower_first, seam[:, 0], seam[:, 1])
+    central = np.isin(ups, on_midline(upper, centre)) & np.isin(lows, on_midline(lower, centre))
+    if not central.any():
+        raise StageError("the lips part nowhere on the face's midline", where)
+    gaps = np.linalg.norm(rest[ups] - rest[lows], axis=1) * to_mm
+    closest = np.flatnonzero(central)[np.argmin(gaps[central])]
+    # the corners: the ends of the seam where the lips lie as close as at their centres
+    near = seam[gaps <= max(CORNER_GAP_MM, CORNER_GAP_FACTOR * gaps[closest])]
+    ends = np.unique(near) if len(near) else np.union1d(lower, upper)
+    lateral = (rest[ends] - centre) @ left
+    corner_l, corner_r = ends[np.argmax(lateral)], ends[np.argmin(lateral)]
+    mid = 0.5 * (rest[corner_l] + rest[corner_r])
+    marks = {
+        "upperLipCenter": int(ups[closest]),
+        "lowerLipCenter": int(lows[closest]),
+        "mouthCornerLeft": int(corner_l),
+        "mouthCornerRight": int(corner_r),
+    }
+    everything = skin
+    height = (rest[skin] - mid) @ up
+    lip_drop = moved[marks["lowerLipCenter"]]
+    jaw = everything[(height < 0) & (moved[skin] > 0.5 * lip_drop)]
+    marks["chin"] = most(on_midline(jaw, mid), (forward - up) / np.sqrt(2.0), "the chin")
+    marks["noseTip"] = most(on_midline(everything[height > 0], mid), forward, "the nose tip")
+    found = {n: (where, i) for n, i in marks.items()}
+    edge = _incisor_edge(stage, binding, shape_map, rest[marks["upperLipCenter"]], up, left,
+                         forward, to_mm)
+    if edge is not None:
+        found[INCISOR_EDGE] = edge[:2]
+    positions = {n: rest[i] for n, i in marks.items()}
+    if edge is not None:
+        positions[INCISOR_EDGE] = edge[2]
+    return FoundLandmarks(found, positions, up, left, forward, rest, to_mm)
+
+
+def _largest_component(prim, count: int) -> np.ndarray:
+    """Point indices of the mesh's largest connected piece (the skin, not teeth or eyes)."""
+    from pxr import UsdGeom
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    mesh = UsdGeom.Mesh(prim)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
+    if not len(counts):
+        return np.arange(count)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    nxt = np.arange(len(indices)) + 1
+    nxt[np.cumsum(counts) - 1] = np.cumsum(counts) - counts  # each face closes on itself
+    graph = coo_matrix((np.ones(len(indices)), (indices, indices[nxt])), shape=(count, count))
+    del starts
+    _, labels = connected_components(graph, directed=False)
+    return np.flatnonzero(labels == np.bincount(labels).argmax())
+
+
+def _incisor_edge(stage, binding, shape_map, lip, up, left, forward, to_mm):
+    """(mesh, index, position) of the upper incisors' edge, or None when no teeth are found."""
+    from pxr import Usd, UsdGeom
+
+    best = None
+    shaped = {m.mesh: m for m in binding.mesh_shapes}
+    for prim in Usd.PrimRange(stage.GetPrimAtPath(binding.skel_root)):
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        mesh = shaped.get(prim.GetPath())
+        try:
+            rest, opened = pose_points(stage, prim, [{}, _opening(binding, shape_map, mesh)
+                                                     if mesh else {}])
+        except StageError:  # not bound to the skeleton: not part of the head
+            continue
+        offset = rest - lip
+        behind = -(offset @ forward) * to_mm
+        ok = ((np.abs(offset @ left) * to_mm <= 4.0) & (behind >= 1.0) & (behind <= 15.0)
+              & ((offset @ up) * to_mm >= -8.0) & ((offset @ up) * to_mm <= 5.0)
+              & (np.linalg.norm(opened - rest, axis=1) * to_mm < STILL_MM))
+        ids = np.flatnonzero(ok)
+        if not len(ids):
+            continue
+        low = (rest[ids] @ up)
+        lowest = ids[low <= low.min() + 0.5 / to_mm]
+        lateral = np.round(offset[lowest] @ left * to_mm, 2)
+        pick = int(lowest[np.lexsort((-lateral, np.abs(lateral)))[0]])  # midmost; ties: left
+        if best is None or rest[pick] @ up < best[2] @ up:
+            best = (str(prim.GetPath()), pick, rest[pick])
+    return best
+
+
+def landmark_layer(head: Path, found: FoundLandmarks, target: Path):
+    """An anonymous layer over ``head`` (by a path relative to ``target``) with the landmarks."""
+    from pxr import Sdf, Usd
+
+    from ..usd.schema import apply_landmarks
+    from ..usd.shot import relative_asset
+
+    asset = Sdf.Layer.FindOrOpen(str(head))
+    layer = Sdf.Layer.CreateAnonymous("landmarks.usda")
+    for key in ("upAxis", "metersPerUnit", "defaultPrim"):  # stage metadata: root layer only
+        if asset.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, asset.pseudoRoot.GetInfo(key))
+    layer.subLayerPaths.append(relative_asset(head, target.parent))
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(layer)
+    by_mesh: dict[str, dict[str, int]] = {}
+    for name, (mesh, index) in found.marks.items():
+        by_mesh.setdefault(mesh, {})[name] = index
+    for mesh, marks in by_mesh.items():
+        names = [n for n in (*REQUIRED_LANDMARKS, INCISOR_EDGE) if n in marks]
+        apply_landmarks(stage.GetPrimAtPath(mesh), names, [marks[n] for n in names])
+    return layer
+
+
+def plot_landmarks(found: FoundLandmarks, target: Path, title: str) -> None:
+    """A front and a side view of the face's points with the found landmarks, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..atomic import atomic_path
+
+    mid = 0.5 * (found.positions["mouthCornerLeft"] + found.positions["mouthCornerRight"])
+    pts = (found.face_points - mid) * found.to_mm
+    keep = (pts @ found.forward > -40) & (np.abs(pts @ found.up) < 110)
+    pts = pts[keep]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 6), dpi=100,
+                             gridspec_kw={"width_ratios": [1.2, 1, 1.2]})
+    views = (("front", found.left, found.up, None),
+             ("side (facing right)", found.forward, found.up, None),
+             ("the mouth, front", found.left, found.up, (35.0, 14.0)))
+    for ax, (name, h_axis, v_axis, box) in zip(axes, views):
+        ax.scatter(pts @ h_axis, pts @ v_axis, s=0.3 if box is None else 2.0, c="0.7",
+                   linewidths=0)
+        if box is not None:
+            ax.set_xlim(-box[0], box[0])
+            ax.set_ylim(-box[1], box[1])
+        for label, p in found.positions.items():
+            q = (p - mid) * found.to_mm
+            ax.plot(q @ h_axis, q @ v_axis, "o", ms=5, mfc="none", mec="C3", mew=1.4)
+            ax.annotate(label, (q @ h_axis, q @ v_axis), xytext=(6, 4), fontsize=7,
+                        textcoords="offset points", color="C3")
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("mm")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
