@@ -116,3 +116,29 @@ def test_when_the_parts_head_speaks_then_teeth_and_tongue_move_with_the_jaw(shot
     # the lower teeth drop with the jaw: the lowest tooth point goes down by centimetres
     rest, posed = (_baked_points(paths.shot, f, PARTS_TEETH) for f in (tracks.start_frame, vowel))
     assert posed[:, 1].min() < rest[:, 1].min() - 0.5
+
+
+def test_when_the_rig_names_its_neck_and_head_as_a_dcc_does_then_head_motion_finds_them(
+        shared_data, tmp_path):
+    from pxr import Sdf
+
+    from diviseme.motion.combine import animate
+    from diviseme.usd.validate.head import check_head
+
+    layer = Sdf.Layer.CreateNew(str(tmp_path / "maya-names.usda"))
+    layer.subLayerPaths.append(str(ict_path(shared_data, PARTS)))
+    layer.pseudoRoot.SetInfo("metersPerUnit", 0.01)
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(layer)
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/root/Armature/Armature"))
+    skel.GetJointsAttr().Set(["Hips", "Hips/Neck", "Hips/Neck/Head", "Hips/Neck/Head/Jaw"])
+    layer.Save()
+    head = tmp_path / "maya-names.usda"
+    assert not [f for f in check_head(Usd.Stage.Open(str(head)), "arkit")
+                if f.code == "HeadMotionJointsMissing"]
+    tracks = animate(generate(Utterance.from_items(PABAMA)), seed=3)
+    paths = write_shot(tracks, tmp_path / "shot.usda", head=head, mapping="arkit")
+    written = Usd.Stage.Open(str(paths.anim))
+    anim = UsdSkel.Animation(written.GetPrimAtPath("/root/Armature/Armature/SpeechAnim"))
+    assert list(anim.GetJointsAttr().Get()) == ["Hips/Neck", "Hips/Neck/Head"]
+    assert anim.GetRotationsAttr().GetNumTimeSamples() == len(tracks.times)

@@ -115,7 +115,7 @@ class HeadBinding:
         targets = {au: tuple((token, gain) for shape, gain in pairs
                              for token in self.tokens_of(shape))
                    for au, pairs in mapping.targets.items()}
-        return Mapping(mapping.name, targets, mapping.where, mapping.optional)
+        return Mapping(mapping.name, targets, mapping.where, mapping.optional, mapping.joints)
 
     def received(self, shape_map: ShapeMap, aus: list[str]) -> dict[str, list[str]]:
         """Mesh path -> the AUs of ``aus`` that reach one of its shapes through ``shape_map``."""
@@ -190,7 +190,7 @@ def _without(mapping: Mapping, shapes: list[str]) -> Mapping:
         return mapping
     targets = {au: tuple(p for p in pairs if p[0] not in shapes)
                for au, pairs in mapping.targets.items()}
-    return Mapping(mapping.name, targets, mapping.where, mapping.optional)
+    return Mapping(mapping.name, targets, mapping.where, mapping.optional, mapping.joints)
 
 
 def _listed(names, limit: int = 12) -> str:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,21 @@ class Mapping:
     targets: dict[str, tuple[tuple[str, float], ...]]
     where: str = "mapping"
     optional: frozenset[str] = frozenset()  # shapes a head may lack (ARKit's tongueOut)
+    joints: dict[str, tuple[str, ...]] = field(default_factory=dict)  # motion joint -> names
+
+    def joints_on(self, skeleton_joints) -> dict[str, str]:
+        """Head-motion joint -> the skeleton's joint for it: the same path, else a joint whose
+        last name is one of the mapping's names for it (Neck, neck_01, mixamorig:Head...)."""
+        joints = [str(j) for j in skeleton_joints]
+        out = {}
+        for motion_joint, names in self.joints.items():
+            if motion_joint in joints:
+                out[motion_joint] = motion_joint
+                continue
+            hit = next((j for name in names for j in joints if j.rsplit("/", 1)[-1] == name), None)
+            if hit is not None:
+                out[motion_joint] = hit
+        return out
 
     def shapes(self) -> list[str]:
         """Every shape the mapping names, in the order it first names them."""
@@ -50,6 +65,7 @@ class ShapeMap:
     shape_names: tuple[str, ...]
     gains: np.ndarray  # float64, (len(au_names), len(shape_names))
     source: str  # "names", "DivisemeActionUnitAPI" or "mapping <name>"
+    mapping: Mapping | None = None  # the mapping resolved (its joint names), when one was given
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, au_names: list[str], source: str) -> ShapeMap:
@@ -60,7 +76,7 @@ class ShapeMap:
         for row, au in enumerate(au_names):
             for shape, gain in mapping.targets.get(au, ()):
                 gains[row, column[shape]] += gain
-        return cls(tuple(au_names), tuple(shapes), gains, source)
+        return cls(tuple(au_names), tuple(shapes), gains, source, mapping)
 
     def apply(self, weights: np.ndarray) -> np.ndarray:
         """Shape weights (frames x shapes, float32) from AU weights (frames x AUs).
@@ -155,7 +171,14 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
     else:
         problems += [f"optional_shapes: {o!r} is not a shape the mapping uses"
                      for o in optional if o not in used]
+    joints = data.get("joints", {})
+    if not isinstance(joints, dict) or not all(
+            isinstance(v, list) and all(isinstance(n, str) and n for n in v)
+            for v in joints.values()):
+        problems.append("joints: expected {head-motion joint: [names a skeleton may give it]}")
+        joints = {}
     if problems:
         raise StageError(f"{len(problems)} problem(s) in the mapping:\n  " + "\n  ".join(problems),
                          where)
-    return Mapping(str(data.get("name") or path.stem), targets, where, frozenset(optional))
+    return Mapping(str(data.get("name") or path.stem), targets, where, frozenset(optional),
+                   {k: tuple(v) for k, v in joints.items()})

@@ -211,6 +211,17 @@ def _author_audio(layer: Sdf.Layer, asset: str, start_frame: int) -> None:
         Sdf.AttributeSpec(audio, name, type_name, Sdf.VariabilityUniform).default = value
 
 
+def _joints_renamed(tracks: Tracks, names: dict[str, str]) -> Tracks:
+    """The head motion on the skeleton's own joint names (a mapping's joint names)."""
+    from dataclasses import replace
+
+    motion = tracks.joints
+    renamed = [names.get(n, n) for n in motion.joint_names]
+    if renamed == list(motion.joint_names):
+        return tracks
+    return replace(tracks, joints=replace(motion, joint_names=renamed))
+
+
 def _write_pair(pairs) -> None:
     """Export layers to temporary files, then rename them all into place (last first)."""
     target = pairs[0][1]
@@ -268,6 +279,8 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         from .joints import skeleton_rest
 
         joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
+        if joint_rest is not None and shape_map.mapping is not None:
+            tracks = _joints_renamed(tracks, shape_map.mapping.joints_on(joint_rest.names))
     anim_layer = build_anim_layer(
         tracks, skeleton=str(binding.skeleton), shape_names=list(shape_map.shape_names),
         weights=shape_map.apply(tracks.weights), text=text or None,

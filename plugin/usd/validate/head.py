@@ -298,11 +298,14 @@ def check_living(ctx: HeadContext) -> list[Finding]:
     joints = list(default_motion_parameters()["head_motion"]["joints"])
     rest = skeleton_rest(ctx.stage, str(ctx.binding.skeleton))
     have = list(rest.names) if rest is not None else []
-    absent = [j for j in joints if j not in have]
+    mapping = shape_map.mapping
+    resolved = mapping.joints_on(have) if mapping is not None else {j: j for j in joints
+                                                                     if j in have}
+    absent = [j for j in joints if j not in resolved]
     if absent:
         out.append(warning("HeadMotionJointsMissing", ctx.binding.skeleton, f"the skeleton has no "
                            f"joint {listed(absent)}, so head sway and nods do nothing; its joints: "
-                           f"{listed(have) or 'none'}"))
+                           f"{listed(have) or 'none'} (a mapping's \"joints\" can name them)"))
     return out
 
 
