@@ -3,8 +3,11 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 OUT    ?= out/demo
+# Blender as a Python module (PyPI bpy 4.5 LTS) needs Python 3.11 exactly, in its own venv
+BLENDER_PYTHON ?= python3.11
+BVENV  := .venv-blender
 
-.PHONY: setup system-deps demo test test-fast bench lint samples clean
+.PHONY: setup system-deps demo test test-fast bench lint samples interop clean
 
 $(VENV)/.stamp: pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
@@ -46,5 +49,15 @@ lint: setup
 samples: setup
 	$(VENV)/bin/diviseme samples sample_stages
 
+$(BVENV)/.stamp:
+	$(BLENDER_PYTHON) -m venv $(BVENV)
+	$(BVENV)/bin/python -m pip install --quiet "bpy==4.5.*"
+	@touch $@
+
+# Blender imports every sample shot and one over ICT-FaceKit: weights, timing, joints, a render
+interop: setup $(BVENV)/.stamp
+	$(PY) interop/expected.py -o out/interop
+	$(BVENV)/bin/python interop/blender_check.py out/interop
+
 clean:
-	rm -rf $(VENV) out build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(BVENV) out build *.egg-info .pytest_cache .ruff_cache

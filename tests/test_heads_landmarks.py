@@ -134,3 +134,13 @@ def repo_root_input():
     from pathlib import Path
 
     return Path(__file__).resolve().parent.parent / "sample_stages/shots/affluence/input.json"
+
+
+def test_when_the_output_is_relative_to_another_folder_then_the_layer_still_finds_the_head(
+        shared_data, tmp_path, monkeypatch):
+    asset = ict_path(shared_data, PARTS)
+    monkeypatch.chdir(tmp_path)
+    assert cli(["head", "landmarks", str(asset), "--mapping", "arkit", "-o",
+                "deep/down/lm.usda", "-q"]) == 0
+    stage = Usd.Stage.Open(str(tmp_path / "deep/down/lm.usda"))
+    assert read_landmarks(stage.GetPrimAtPath(PARTS_FACE))["chin"] == HAND_LANDMARKS["chin"]

@@ -25,7 +25,7 @@ NAME = "head landmarks"
 def _body(args) -> int:
     from ..database import default_database
     from ..errors import StageError, UsageError
-    from ..heads.landmarks import find_landmarks, landmark_layer, plot_landmarks
+    from ..heads.landmarks import anchor, find_landmarks, landmark_layer, plot_landmarks
     from ..usd.anim_layer import LAYER_SUFFIXES, save_layer
     from ..usd.binding import bind_head
     from ..usd.open_stage import open_stage
@@ -39,7 +39,7 @@ def _body(args) -> int:
     stage = open_stage(args.head)
     binding, shape_map = bind_head(args.head, db.au_names, mapping=args.mapping, stage=stage)
     found = find_landmarks(stage, binding, shape_map)
-    layer = landmark_layer(Path(args.head), found, out)
+    layer = landmark_layer(Path(args.head), found)
     from pxr import Usd
 
     problems = [f for f in check_landmarks(head_context(Usd.Stage.Open(layer))) if f.is_error]
@@ -47,6 +47,7 @@ def _body(args) -> int:
         raise StageError("the landmarks found are not on a mouth (" + "; ".join(
             f.message for f in problems) + "); pick them by hand with DivisemeFaceLandmarksAPI",
             str(binding.face_mesh.mesh))
+    anchor(layer, Path(args.head), out)
     save_layer(layer, out)
     plot_landmarks(found, plot, f"{Path(args.head).name}: landmarks found by diviseme head "
                                 f"landmarks")
