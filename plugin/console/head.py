@@ -1,6 +1,9 @@
 """Write a talking-head UsdSkel asset (the sample head, CANDIDE-3), or check one.
 
     diviseme head check HEAD [--mapping M] [--json]     the head validators, with advice
+    diviseme head landmarks HEAD [--mapping M] -o LM.usda   find the landmarks
+    diviseme head calibrate HEAD --mapping M -o M.json      fit a mapping's gains
+    diviseme head bake HEAD --mapping M -o HEAD.usda        the AUs as shapes of their own
 
 Without --from-candide, builds the bundled sample head procedurally (numpy + USD):
 skeleton root/neck/head/jaw, face, teeth, tongue, eyes and mouth cavity, the 13 mouth
@@ -59,7 +62,7 @@ def _body(args) -> int:
 
 
 #: ``diviseme head SUB ...`` -> module under diviseme.console
-SUBCOMMANDS = {"check": "head_check", "landmarks": "head_landmarks",
+SUBCOMMANDS = {"check": "head_check", "landmarks": "head_landmarks", "bake": "head_bake",
                "calibrate": "head_calibrate"}
 
 

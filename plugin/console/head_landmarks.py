@@ -25,10 +25,11 @@ NAME = "head landmarks"
 def _body(args) -> int:
     from ..database import default_database
     from ..errors import StageError, UsageError
-    from ..heads.landmarks import anchor, find_landmarks, landmark_layer, plot_landmarks
+    from ..heads.landmarks import find_landmarks, landmark_layer, plot_landmarks
     from ..usd.anim_layer import LAYER_SUFFIXES, save_layer
     from ..usd.binding import bind_head
     from ..usd.open_stage import open_stage
+    from ..usd.overlay import anchor
     from ..usd.validate.head import check_landmarks, head_context
 
     out = Path(args.output)

@@ -35,7 +35,7 @@ MIDLINE_MM = 1.5
 #: A point that moves less than this (mm) with the jaw open stays put (the upper teeth).
 STILL_MM = 0.5
 
-__all__ = ["FoundLandmarks", "anchor", "find_landmarks", "landmark_layer", "plot_landmarks"]
+__all__ = ["FoundLandmarks", "find_landmarks", "landmark_layer", "plot_landmarks"]
 
 
 @dataclass
@@ -195,17 +195,13 @@ def _incisor_edge(stage, binding, shape_map, lip, up, left, forward, to_mm):
 
 
 def landmark_layer(head: Path, found: FoundLandmarks):
-    """An anonymous layer over ``head`` with the landmarks (see ``anchor`` before saving)."""
-    from pxr import Sdf, Usd
+    """An anonymous layer over ``head`` with the landmarks (anchor it before saving)."""
+    from pxr import Usd
 
+    from ..usd.overlay import overlay_layer
     from ..usd.schema import apply_landmarks
 
-    asset = Sdf.Layer.FindOrOpen(str(head))
-    layer = Sdf.Layer.CreateAnonymous("landmarks.usda")
-    for key in ("upAxis", "metersPerUnit", "defaultPrim"):  # stage metadata: root layer only
-        if asset.pseudoRoot.HasInfo(key):
-            layer.pseudoRoot.SetInfo(key, asset.pseudoRoot.GetInfo(key))
-    layer.subLayerPaths.append(str(Path(head).resolve()))
+    layer = overlay_layer(head, "landmarks.usda")
     stage = Usd.Stage.Open(layer)
     stage.SetEditTarget(layer)
     by_mesh: dict[str, dict[str, int]] = {}
@@ -215,13 +211,6 @@ def landmark_layer(head: Path, found: FoundLandmarks):
         names = [n for n in (*REQUIRED_LANDMARKS, INCISOR_EDGE) if n in marks]
         apply_landmarks(stage.GetPrimAtPath(mesh), names, [marks[n] for n in names])
     return layer
-
-
-def anchor(layer, head: Path, target: Path) -> None:
-    """Refer to ``head`` relative to where the layer will be saved, so the folder can move."""
-    from ..usd.shot import relative_asset
-
-    layer.subLayerPaths[0] = relative_asset(head, target.parent)
 
 
 def plot_landmarks(found: FoundLandmarks, target: Path, title: str) -> None:

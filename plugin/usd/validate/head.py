@@ -299,8 +299,9 @@ def check_living(ctx: HeadContext) -> list[Finding]:
     rest = skeleton_rest(ctx.stage, str(ctx.binding.skeleton))
     have = list(rest.names) if rest is not None else []
     mapping = shape_map.mapping
-    resolved = mapping.joints_on(have) if mapping is not None else {j: j for j in joints
-                                                                     if j in have}
+    resolved = {j: j for j in joints if j in have}
+    if mapping is not None:
+        resolved.update(mapping.joints_on(have))
     absent = [j for j in joints if j not in resolved]
     if absent:
         out.append(warning("HeadMotionJointsMissing", ctx.binding.skeleton, f"the skeleton has no "
