@@ -1,4 +1,4 @@
-"""Write a talking-head UsdSkel asset (the sample head, CANDIDE-3), or check one.
+"""Write a talking-head UsdSkel asset (the sample head, CANDIDE-3), or check, mark, calibrate or bake one.
 
     diviseme head check HEAD [--mapping M] [--json]     the head validators, with advice
     diviseme head landmarks HEAD [--mapping M] -o LM.usda   find the landmarks
