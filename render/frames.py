@@ -17,6 +17,7 @@ from diviseme.errors import InputError, RenderError
 from diviseme.framerate import format_fps
 
 from . import exr
+from .overlap import FrameWriter
 from .variants import Choice, activate
 
 
@@ -28,6 +29,8 @@ class Settings:
     seed: int = 0
     compression: str = "zip"
     camera: str | None = None
+    denoise: bool = False
+    keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's ``raw`` layer
 
 
 @dataclass
@@ -93,7 +96,7 @@ class FrameRenderer:
     """One shot's scene in one variant; ``render(frame)`` returns the layers and stats."""
 
     def __init__(self, stage_path, settings: Settings, choice: Choice,
-                 warn: Callable[[str], None] | None = None):
+                 warn: Callable[[str], None] | None = None, stage=None):
         activate(choice)
         import drjit as dr
 
@@ -107,8 +110,15 @@ class FrameRenderer:
             dr.kernel_history()  # start from an empty history
         t = time.perf_counter()
         self.shot = ShotScene(stage_path, settings.width, settings.height, settings.spp,
-                              settings.camera, warn)
+                              settings.camera, warn, stage=stage)
+        self.denoiser = None
+        if settings.denoise:
+            from .denoise import for_render
+
+            self.denoiser = for_render(choice.variant, settings.width, settings.height,
+                                       self.shot.scene.sensors()[0])
         self.build_seconds = time.perf_counter() - t
+        self.denoise_seconds = 0.0  # of the last frame
 
     def render(self, frame: float, rest: bool = False) -> tuple[dict, KernelStats]:
         import mitsuba as mi
@@ -120,6 +130,12 @@ class FrameRenderer:
         # Channels: R G B A, then the aov integrator's depth, normal XYZ, albedo RGB.
         layers = {"RGBA": img[:, :, 0:4], "depth": _depth_to_z(img[:, :, 4], self.shot.view.fov_x_deg),
                   "normal": img[:, :, 5:8], "albedo": img[:, :, 8:11]}
+        if self.denoiser is not None:
+            from .denoise import denoise_layers
+
+            t = time.perf_counter()
+            layers = denoise_layers(layers, self.denoiser, self.settings.keep_raw)
+            self.denoise_seconds = time.perf_counter() - t
         return layers, stats
 
     def metadata(self, frame: float, stats: KernelStats, seconds: float) -> dict:
@@ -128,6 +144,7 @@ class FrameRenderer:
             "stage": str(shot.path), "shot": shot.name, "frame": int(frame),
             "timeCode": float(frame), "framesPerSecond": shot.fps, "fps": format_fps(shot.fps),
             "variant": self.choice.variant, "spp": self.settings.spp, "seed": self.settings.seed,
+            "denoised": self.denoiser is not None,
             "camera": shot.view.source, "lights": shot.light_source,
             "colorSpace": "lin_rec709 (Mitsuba rgb, scene-referred)",
             "depthUnits": "metres, camera-space Z; 0 where nothing was hit",
@@ -135,6 +152,9 @@ class FrameRenderer:
             "jitKernels": stats.launched, "jitKernelsCompiled": stats.compiled,
             "jitKernelsReused": stats.reused + stats.from_disk,
         }
+        if self.denoiser is not None:
+            meta["denoiser"] = self.denoiser.name
+            meta["rawLayer"] = "raw" if self.settings.keep_raw else ""
         for name, value in shot.weights(frame).items():
             meta[f"au/{name}"] = value
         return meta
@@ -142,7 +162,7 @@ class FrameRenderer:
 
 @dataclass
 class Progress:
-    """A bar on a terminal, one plain line a frame elsewhere; nothing when quiet."""
+    """A bar on a terminal, one plain line a frame elsewhere; nothing when quiet or streamless."""
 
     total: int
     quiet: bool = False
@@ -153,7 +173,7 @@ class Progress:
     def step(self, frame: int, seconds: float, note: str = "") -> None:
         self.done += 1
         self.seconds.append(seconds)
-        if self.quiet:
+        if self.quiet or self.stream is None:
             return
         steady = self.seconds[1:] or self.seconds
         per = sum(steady) / len(steady)
@@ -184,13 +204,18 @@ class Result:
 
 def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, frames: list[int],
                   settings: Settings, choice: Choice, resume: bool = False, quiet: bool = False,
-                  log: Callable[[str], None] | None = None) -> Result:
-    """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``."""
+                  log: Callable[[str], None] | None = None, stage=None,
+                  progress_stream=None) -> Result:
+    """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``.
+
+    ``stage`` is the stage already open (opened here when None); progress goes to
+    ``progress_stream`` (None: nowhere), status lines to ``log``.
+    """
     from .scene import open_stage, shot_name
 
     log = log or (lambda msg: None)
     stage_path = Path(stage_path)
-    stage = open_stage(stage_path)
+    stage = stage if stage is not None else open_stage(stage_path)
     check_frames(frames, stage.GetStartTimeCode(), stage.GetEndTimeCode(),
                  stage.HasAuthoredTimeCodeRange())
     out_dir = Path(out_dir)
@@ -208,24 +233,35 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
         log(f"resume: {len(skipped)} complete frame(s) kept, {len(todo)} to render")
     if not todo:
         return result
-    renderer = FrameRenderer(stage_path, settings, choice, warn=log)
+    renderer = FrameRenderer(stage_path, settings, choice, warn=log, stage=stage)
     result.build_seconds = renderer.build_seconds
     log(f"variant {choice.variant} ({choice.reason}); camera: {renderer.shot.view.source}; "
         f"lights: {renderer.shot.light_source}; scene built in {renderer.build_seconds:.2f} s")
-    progress = Progress(len(todo), quiet)
-    for f in todo:
-        t = time.perf_counter()
-        layers, stats = renderer.render(f)
-        seconds = time.perf_counter() - t
-        path = exr.write_frame(exr.frame_path(out_dir, shot, f), layers,
-                               renderer.metadata(f, stats, seconds), settings.compression)
-        result.written.append(path)
-        result.frame_seconds.append(seconds)
-        result.kernels.append(stats)
-        note = ""
-        if renderer.jit:
-            note = f", kernels {stats.compiled} compiled / {stats.reused + stats.from_disk} reused"
-        progress.step(f, seconds, note)
+    progress = Progress(len(todo), quiet, progress_stream)
+    with FrameWriter() as writer:
+        for f in todo:
+            t = time.perf_counter()
+            layers, stats = renderer.render(f)
+            seconds = time.perf_counter() - t
+            meta = renderer.metadata(f, stats, seconds)
+            note = ""
+            if renderer.jit:
+                note = f", kernels {stats.compiled} compiled / {stats.reused + stats.from_disk} reused"
+            if renderer.denoiser is not None:
+                note += f", denoised in {renderer.denoise_seconds:.2f} s"
+
+            target = exr.frame_path(out_dir, shot, f)
+
+            def write(target=target, layers=layers, meta=meta):
+                return exr.write_frame(target, layers, meta, settings.compression)
+
+            def done(path, f=f, seconds=seconds, stats=stats, note=note):
+                result.written.append(path)
+                result.frame_seconds.append(seconds)
+                result.kernels.append(stats)
+                progress.step(f, seconds, note)
+
+            writer.submit(write, done)
     return result
 
 

@@ -14,9 +14,9 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from diviseme.errors import RenderError, StageError
-from diviseme.framerate import parse_fps
 from diviseme.measure.skinning import SkelPoser, smooth_normals
 from diviseme.usd.open_stage import open_stage as open_usd
+from diviseme.usd.schema import stage_frame_rate
 
 from .camera import View, find_camera, framing_view, sensor_dict, usd_view
 from .geometry import RenderMesh, read_mesh, renderable_meshes
@@ -69,14 +69,15 @@ class ShotScene:
     """Reads the stage, builds the Mitsuba scene once, and poses it per time code."""
 
     def __init__(self, stage_path: str | os.PathLike, width: int, height: int, spp: int,
-                 camera: str | None = None, warn: Callable[[str], None] | None = None):
+                 camera: str | None = None, warn: Callable[[str], None] | None = None,
+                 stage: Usd.Stage | None = None):
         import mitsuba as mi
 
         self.warn = warn or (lambda msg: warnings.warn(msg, stacklevel=2))
         self.path = Path(stage_path).resolve()
-        self.stage = open_stage(self.path)
+        self.stage = stage if stage is not None else open_stage(self.path)
         stage = self.stage
-        self.fps = parse_fps(stage.GetFramesPerSecond() or stage.GetTimeCodesPerSecond() or 24)
+        self.fps = stage_frame_rate(stage)  # exact, from the speech data: no text round trip
         self.tcps = Fraction(stage.GetTimeCodesPerSecond() or 24).limit_denominator(1001)
         self.start, self.end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
         t0 = Usd.TimeCode(self.start) if stage.HasAuthoredTimeCodeRange() else Usd.TimeCode(0)
@@ -101,8 +102,10 @@ class ShotScene:
             "type": "aov", "aovs": AOVS, "image": {"type": "path", "max_depth": 6, "hide_emitters": True}}}
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         self._mi_meshes = {}
+        self._last: dict[str, np.ndarray] = {}  # points last sent to Mitsuba, by mesh key
         for item in self.items:
             pts, normals = self._posed(item, t0)
+            self._last[item.key] = pts
             lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
             props = mi.Properties()
             props["bsdf"] = mi.load_dict(materials.bsdf_for(stage.GetPrimAtPath(item.mesh.path)))
@@ -143,17 +146,28 @@ class ShotScene:
         return pts[idx].astype(np.float32), normals[idx].astype(np.float32)
 
     def pose(self, time: float, rest: bool = False) -> None:
-        """Move the animated meshes to ``time`` (or to their rest shape) in place."""
+        """Move the animated meshes to ``time`` (or to their rest shape) in place.
+
+        Only meshes whose points changed since the last pose are sent to Mitsuba, and when
+        none did (a held pose, a rest frame after a rest frame) the acceleration structure is
+        not rebuilt at all: at review sample counts that rebuild is most of a frame's overhead.
+        """
         tc = Usd.TimeCode(time)
+        changed = False
         for item in self.items:
             if not item.animated:
                 continue
             d = self.poser.deformers[item.mesh.path]
             weights = np.zeros(len(d.shapes.names)) if (rest and d.shapes) else None
             pts, normals = self._posed(item, tc, weights)
+            if np.array_equal(self._last.get(item.key), pts):
+                continue
+            self._last[item.key] = pts
             self.params[f"{item.key}.vertex_positions"] = self._float(pts.ravel())
             self.params[f"{item.key}.vertex_normals"] = self._float(normals.ravel())
-        self.params.update()
+            changed = True
+        if changed:
+            self.params.update()
 
     def weights(self, time: float) -> dict[str, float]:
         """The animation's blendshape weights at ``time``, by shape name."""

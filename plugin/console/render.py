@@ -7,33 +7,23 @@ RGBA beauty in linear light plus depth, normal and albedo layers, with the stage
 fps, variant, spp and that frame's AU weights in the header. Each frame is written
 atomically; --resume keeps frames already complete.
 
-example: diviseme render shot.usda -o renders/ --frames 1001-1072 --resolution 640x480 --spp 32
+--quality draft|review|final picks the sample count and denoising measured to reach that
+preset's quality (render/quality.json); --spp and --denoise/--no-denoise override it. A
+denoised frame's RGBA is the denoised picture (what proxies, movies and compositors show);
+the raw beauty stays in the frame as the layer raw.R/G/B/A unless --no-keep-raw.
+
+example: diviseme render shot.usda -o renders/ --frames 1001-1072 --quality review
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
-from ..errors import InputError
-from ..framerate import parse_frame_range
+from ..pipeline.render import check_size, parse_resolution
 from .common import info, parser, run
 
-
-def resolution(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"resolution {text!r} is not WIDTHxHEIGHT, e.g. 1280x720") from None
-    if not (8 <= w <= 16384 and 8 <= h <= 16384):
-        raise InputError(f"resolution {text!r} must be between 8x8 and 16384x16384")
-    return w, h
-
-
-def check_size(resolution_text: str | None, spp: int | None) -> tuple[int, int] | None:
-    """Check --resolution and --spp before any work (render, batch, farm and demo share them)."""
-    if spp is not None and spp < 1:
-        raise InputError(f"--spp must be 1 or more, not {spp}")
-    return resolution(resolution_text) if resolution_text is not None else None
+__all__ = ["build_parser", "main", "check_size", "parse_resolution"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,7 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="farm syntax: 1001-1072, 1001-1072x2, 1001,1010,1020-1030 "
                         "(default: the stage's whole range)")
     p.add_argument("--resolution", default="640x480", help="WIDTHxHEIGHT (640x480)")
-    p.add_argument("--spp", type=int, default=64, help="samples per pixel (64)")
+    p.add_argument("--spp", type=int, default=None,
+                   help="samples per pixel (the preset's; 64 without --quality)")
+    p.add_argument("--quality", choices=["draft", "review", "final"], default=None,
+                   help="a preset of samples and denoising measured for that quality")
+    p.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
+                   help="denoise with Open Image Denoise (OptiX on CUDA) "
+                        "(default: the preset's; off without --quality)")
+    p.add_argument("--keep-raw", action=argparse.BooleanOptionalAction, default=True,
+                   help="keep the undenoised beauty as the layer raw.RGBA (on)")
     p.add_argument("--variant", default=None,
                    help="Mitsuba variant, e.g. cuda_ad_rgb, llvm_ad_rgb, scalar_rgb "
                         "(default: the fastest that works here)")
@@ -59,23 +57,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def body(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from diviseme.render.frames import Settings, render_frames
-    from diviseme.render.scene import open_stage
-    from diviseme.render.variants import choose
+    from ..pipeline import RenderSettings, preview, render
+    from ..render.quality import sample_settings
 
     w, h = check_size(args.resolution, args.spp)
-    if args.frames:
-        frames = parse_frame_range(args.frames)
-    else:
-        stage = open_stage(args.stage)
-        first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
-        frames = list(range(first, last + 1))
-    choice = choose(args.variant)
-    settings = Settings(w, h, args.spp, args.seed, args.compression, args.camera)
-    result = render_frames(args.stage, args.output, frames, settings, choice, resume=args.resume,
-                           quiet=args.quiet, log=lambda m: info(args, f"diviseme render: {m}"))
+    spp, denoise = sample_settings(args.quality, args.spp, args.denoise)
+    settings = RenderSettings(w, h, spp, args.seed, args.compression, args.camera,
+                              args.variant, denoise, args.keep_raw)
+    log = common_log(args)
+    result = render(args.stage, args.output, args.frames, settings, resume=args.resume, log=log,
+                    progress=None if args.quiet else sys.stderr)
     steady = result.frame_seconds[1:] or result.frame_seconds
     if result.written:
         k = result.kernels
@@ -84,15 +75,21 @@ def body(args: argparse.Namespace) -> int:
             later = sum(s.compiled for s in k[1:])
             reuse = (f"; Dr.Jit compiled {k[0].compiled} kernels on the first frame and "
                      f"{later} on the {len(k) - 1} after it")
+        preset = f", --quality {args.quality}" if args.quality else ""
         info(args, f"diviseme render: {len(result.written)} frame(s) written to {args.output}, "
+                   f"{spp} spp{', denoised' if denoise else ''}{preset}, "
                    f"{sum(steady) / len(steady):.2f} s/frame{reuse}")
     if args.preview:
-        from diviseme.render.review import make_review
+        from pathlib import Path
 
-        made = make_review(Path(args.output), Path(args.output) / "review",
-                           log=lambda m: info(args, f"diviseme render: {m}"))
+        made = preview(args.output, Path(args.output) / "review", log=log)
         info(args, f"diviseme render: review material in {made.folder}")
     return 0
+
+
+def common_log(args: argparse.Namespace):
+    """Status lines prefixed with the command's name, silenced by --quiet."""
+    return lambda m: info(args, f"diviseme render: {m}")
 
 
 def main(argv: list[str] | None = None) -> int:
