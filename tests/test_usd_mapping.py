@@ -12,7 +12,7 @@ from usd_test_heads import ARKIT_SHAPES, arkit_head, au_head, au_offsets, build_
 from diviseme.database import default_database
 from diviseme.errors import StageError
 from diviseme.generator import generate
-from diviseme.usd.binding import bind_head, used_action_units
+from diviseme.usd.binding import bind_head, mappable_names, used_action_units
 from diviseme.usd.mapping import bundled_mappings, load_mapping
 from diviseme.usd.shot import write_shot
 from diviseme.utterance import Utterance
@@ -48,13 +48,14 @@ def _anim_weights(shot, frame, skeleton="/Head/Skel"):
 
 def test_the_arkit_mapping_maps_every_au_onto_arkit_shapes():
     assert "arkit" in bundled_mappings()
-    mapping = load_mapping("arkit", DB.au_names)
-    assert set(mapping.targets) == set(DB.au_names)
+    mapping = load_mapping("arkit", mappable_names(DB.au_names))
+    assert set(mapping.targets) == set(mappable_names(DB.au_names))
     assert set(mapping.shapes()) <= set(ARKIT_SHAPES)
     # bilabials press without opening the jaw; the open vowel's AU opens it most
     assert "jawOpen" not in dict(mapping.targets["au02_lipsPressed"])
     jaw = {au: dict(pairs).get("jawOpen", 0.0) for au, pairs in mapping.targets.items()}
-    assert max(jaw, key=jaw.get) == "au09_jawOpenWide"
+    # calibration keeps au09 the widest opening on ICT-FaceKit (test_heads_calibrate.py)
+    assert jaw["au09_jawOpenWide"] >= max(jaw.values()) - 0.05
     assert "mouthPucker" in dict(mapping.targets["au07_roundedOpen"])
 
 
@@ -177,7 +178,7 @@ def test_when_the_shared_file_is_given_without_a_mapping_then_missing_aus_are_li
         bind_head(shared_data / "usd" / "blendshape-full-001.usda", DB.au_names,
                   used_action_units(DB))
     assert "missing 13 of the 13" in caught.value.message
-    assert "Its blendshapes: open, smile" in caught.value.message
+    assert "Its blendshapes: open (MouthOpen), smile (MouthSmile)" in caught.value.message
 
 
 def test_when_a_z_up_blender_export_is_mapped_then_the_shot_keeps_its_units(tmp_path,

@@ -1,4 +1,9 @@
-"""Write a talking-head UsdSkel asset: the sample head, or one converted from CANDIDE-3.
+"""Write a talking-head UsdSkel asset (the sample head, CANDIDE-3), or check, mark, calibrate or bake one.
+
+    diviseme head check HEAD [--mapping M] [--json]     the head validators, with advice
+    diviseme head landmarks HEAD [--mapping M] -o LM.usda   find the landmarks
+    diviseme head calibrate HEAD --mapping M -o M.json      fit a mapping's gains
+    diviseme head bake HEAD --mapping M -o HEAD.usda        the AUs as shapes of their own
 
 Without --from-candide, builds the bundled sample head procedurally (numpy + USD):
 skeleton root/neck/head/jaw, face, teeth, tongue, eyes and mouth cavity, the 13 mouth
@@ -56,7 +61,17 @@ def _body(args) -> int:
     return 0
 
 
+#: ``diviseme head SUB ...`` -> module under diviseme.console
+SUBCOMMANDS = {"check": "head_check", "landmarks": "head_landmarks", "bake": "head_bake",
+               "calibrate": "head_calibrate"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv and argv[0] in SUBCOMMANDS:
+        import importlib
+
+        module = importlib.import_module(f"diviseme.console.{SUBCOMMANDS[argv[0]]}")
+        return module.main(argv[1:])
     p = parser("head", __doc__)
     p.add_argument("-o", "--output", required=True, help="the head asset to write (.usda/.usdc)")
     p.add_argument("--from-candide", metavar="WFM", help="convert this CANDIDE-3 .wfm model")

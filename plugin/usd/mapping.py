@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +14,7 @@ from ..errors import DatabaseError, StageError
 SCHEMA = "diviseme.Mapping"
 MAPPINGS_DIR = DATA_DIR / "mappings"
 
-__all__ = ["Mapping", "ShapeMap", "load_mapping", "bundled_mappings", "SCHEMA"]
+__all__ = ["Mapping", "ShapeMap", "load_mapping", "bundled_mappings", "mappable_names", "SCHEMA"]
 
 
 @dataclass(frozen=True)
@@ -24,6 +24,22 @@ class Mapping:
     name: str
     targets: dict[str, tuple[tuple[str, float], ...]]
     where: str = "mapping"
+    optional: frozenset[str] = frozenset()  # shapes a head may lack (ARKit's tongueOut)
+    joints: dict[str, tuple[str, ...]] = field(default_factory=dict)  # motion joint -> names
+
+    def joints_on(self, skeleton_joints) -> dict[str, str]:
+        """Head-motion joint -> the skeleton's joint for it: the same path, else a joint whose
+        last name is one of the mapping's names for it (Neck, neck_01, mixamorig:Head...)."""
+        joints = [str(j) for j in skeleton_joints]
+        out = {}
+        for motion_joint, names in self.joints.items():
+            if motion_joint in joints:
+                out[motion_joint] = motion_joint
+                continue
+            hit = next((j for name in names for j in joints if j.rsplit("/", 1)[-1] == name), None)
+            if hit is not None:
+                out[motion_joint] = hit
+        return out
 
     def shapes(self) -> list[str]:
         """Every shape the mapping names, in the order it first names them."""
@@ -49,16 +65,18 @@ class ShapeMap:
     shape_names: tuple[str, ...]
     gains: np.ndarray  # float64, (len(au_names), len(shape_names))
     source: str  # "names", "DivisemeActionUnitAPI" or "mapping <name>"
+    mapping: Mapping | None = None  # the mapping resolved (its joint names), when one was given
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, au_names: list[str], source: str) -> ShapeMap:
-        shapes = mapping.shapes()
+        driven = {shape for au in au_names for shape, _ in mapping.targets.get(au, ())}
+        shapes = [shape for shape in mapping.shapes() if shape in driven]
         column = {s: i for i, s in enumerate(shapes)}
         gains = np.zeros((len(au_names), len(shapes)), dtype=np.float64)
         for row, au in enumerate(au_names):
             for shape, gain in mapping.targets.get(au, ()):
                 gains[row, column[shape]] += gain
-        return cls(tuple(au_names), tuple(shapes), gains, source)
+        return cls(tuple(au_names), tuple(shapes), gains, source, mapping)
 
     def apply(self, weights: np.ndarray) -> np.ndarray:
         """Shape weights (frames x shapes, float32) from AU weights (frames x AUs).
@@ -74,6 +92,13 @@ class ShapeMap:
                 out[:, col] += weights[:, row] * self.gains[row, col]
         np.clip(out, 0.0, 1.0, out=out)
         return np.round(out, 6).astype(np.float32)
+
+
+def mappable_names(au_names: list[str]) -> list[str]:
+    """``au_names`` and the living head's shapes (blinks, brows, emotion): what a mapping may map."""
+    from ..motion.emotion import default_emotion_set
+
+    return [*au_names, *[n for n in default_emotion_set().shape_names if n not in au_names]]
 
 
 def bundled_mappings() -> list[str]:
@@ -98,8 +123,10 @@ def _find(spec: str | Path) -> Path:
 def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping:
     """A mapping from a file path or a bundled name (``arkit``), checked.
 
-    Checks: the schema tag, every AU named is one of ``au_names`` (when given), every
-    shape a non-empty name with a finite gain in (0, 1]. Errors name the bad entry.
+    Checks: the schema tag, every AU named is one of ``au_names`` or a living-head shape
+    (blinkLeft, browRaise, smile, ...; when ``au_names`` is given), every
+    shape a non-empty name with a finite gain in (0, 1], ``optional_shapes`` a list of
+    names the mapping uses. Errors name the bad entry.
     """
     path = _find(spec)
     try:
@@ -112,6 +139,8 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
         raise StageError("'action_units' must be an object: AU name -> {\"shapes\": "
                          "{shape: gain}}", where)
     problems: list[str] = []
+    if au_names is not None:
+        au_names = mappable_names(list(au_names))
     known = set(au_names or [])
     targets: dict[str, tuple[tuple[str, float], ...]] = {}
     for au, entry in raw.items():
@@ -134,7 +163,22 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
             else:
                 pairs.append((shape, float(gain)))
         targets[au] = tuple(pairs)
+    optional = data.get("optional_shapes", [])
+    used = {shape for pairs in targets.values() for shape, _ in pairs}
+    if not isinstance(optional, list) or not all(isinstance(o, str) for o in optional):
+        problems.append("optional_shapes: expected a list of shape names")
+        optional = []
+    else:
+        problems += [f"optional_shapes: {o!r} is not a shape the mapping uses"
+                     for o in optional if o not in used]
+    joints = data.get("joints", {})
+    if not isinstance(joints, dict) or not all(
+            isinstance(v, list) and all(isinstance(n, str) and n for n in v)
+            for v in joints.values()):
+        problems.append("joints: expected {head-motion joint: [names a skeleton may give it]}")
+        joints = {}
     if problems:
         raise StageError(f"{len(problems)} problem(s) in the mapping:\n  " + "\n  ".join(problems),
                          where)
-    return Mapping(str(data.get("name") or path.stem), targets, where)
+    return Mapping(str(data.get("name") or path.stem), targets, where, frozenset(optional),
+                   {k: tuple(v) for k, v in joints.items()})
