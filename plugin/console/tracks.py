@@ -91,8 +91,8 @@ def _body(args) -> int:
     living_head_from_args(args)  # before any work: an option misused fails first
     settings = common.settings_for_input(args)
     utterance = read_source(settings).utterance
+    tracks = make_tracks(settings, utterance)  # a bad living-head option fails before any line
     common.info(args, f"alphabet: {utterance.meta.get('alphabet_reason', utterance.alphabet)}")
-    tracks = make_tracks(settings, utterance)
     if args.output == "-":
         text = to_text(tracks, exporter)
         try:
