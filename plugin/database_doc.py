@@ -106,6 +106,20 @@ def render_markdown(db: Database | None = None, table: VisemeTable | None = None
         ["pause", f"rest {timing.pause_ramp_s:g} s after it starts and until "
          f"{timing.pause_ramp_s:g} s before it ends (half the pause if shorter); "
          "rest at 0 s and at the utterance end", "the mouth closes into silence at speaking speed"],
+        [f"contact ({' '.join(timing.contact_groups)}: p b m, f v, T D)",
+         f"its AU held at degree {timing.contact_degree:g} over a plateau from "
+         f"{timing.contact_edge_fraction:g} of the consonant (at most "
+         f"{timing.contact_edge_max_s:g} s) after its start to as far before its end; the VC's "
+         "AU at the plateau start, the CV's at its end; other landmarks inside a plateau give way",
+         "bilabials always close and labiodentals always touch, in every context; closing and "
+         "releasing take time, so the plateau keeps the middle of the consonant"],
+        ["contact after or before a pause",
+         f"held from the consonant's onset, approached from rest over "
+         f"{timing.closure_approach_s:g} s of the silence; before a pause held to its end",
+         "speakers close their lips in the silence before a stop's burst"],
+        ["contact between frames", "the plateau also covers the frame nearest the consonant's "
+         "centre (never the first or last frame, which rest)",
+         "a 35 ms /b/ between two frames still shows on the nearer one"],
     ])
     lines += ["", "Between landmarks each AU cross-fades linearly (the paper's final stage); the "
               "tracks are sampled at exact rational frame rates (23.976 is 24000/1001).", ""]

@@ -31,7 +31,7 @@ def generate(
     table = table or default_viseme_table()
     times = frame_times(utterance.end, fps)
     if method == "diviseme":
-        marks = diviseme_method.landmarks(utterance, db, table, parameters)
+        marks = diviseme_method.landmarks(utterance, db, table, parameters, fps)
         weights = interpolate(marks, db.au_names, times)
     elif method == "cohen-massaro":
         from .methods import cohen_massaro

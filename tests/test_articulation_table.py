@@ -126,19 +126,19 @@ def test_when_every_judgement_is_met_then_check_exits_0(sample_shot, tmp_path, c
 def test_when_a_frame_leaves_the_table_then_check_names_it_and_exits_1(sample_shot, tmp_path,
                                                                        capsys):
     strict = _table_file(tmp_path, [
-        {"name": "bilabial", "phonemes": ["m"],
-         "ranges": {"aperture_mm": {"max": 0.01, "source": "a strict test table"}}}])
+        {"name": "gaping", "phonemes": ["s"],
+         "ranges": {"aperture_mm": {"min": 40.0, "source": "a table no mouth meets"}}}])
     assert main(["measure", str(sample_shot), "--check", "--table", str(strict), "--json"]) == 1
     data = json.loads(capsys.readouterr().out)
     (j,) = data["check"]["judgements"]
     m = measure_stage(sample_shot)
     speech = m.speech
-    i = speech.phonemes.index("m")
+    i = speech.phonemes.index("s")
     centre = 0.5 * (speech.starts[i] + speech.ends[i])
     assert j["frame"] == speech.start_frame + round(centre * speech.fps)
     value = next(f.aperture_mm for f in m.frames if f.frame == j["frame"])
     assert j["value"] == pytest.approx(value, abs=1e-3) and j["ok"] is False
-    assert j["range"] == "<= 0.01" and data["check"]["departures"] == 1
+    assert j["range"] == ">= 40" and data["check"]["departures"] == 1
 
 
 def test_judgements_are_made_at_the_class_moment_of_each_phone(sample_shot):

@@ -56,10 +56,20 @@ def test_affluence_fl_borrows_fu_and_ns_borrows_at_s():
     for lm in tracks.landmarks:
         if lm.phone is not None and lm.kind in ("CV", "VC"):
             by_phone.setdefault(phones[lm.phone].symbol, []).append(lm)
-    # /f/: VC from the preceding vowel, then the CV /fu/ for the /fl/ cluster.
-    f_cv = [lm for lm in by_phone["f"] if lm.kind == "CV"][0]
-    fu = db.transition("CV", "C2", "Both")
-    assert (f_cv.action_unit, f_cv.degree) == (fu.action_unit, fu.degree)
+    # /f/: VC from the preceding vowel, then the CV /fu/ for the /fl/ cluster. The contact
+    # is held at full degree over a plateau: the VC's AU at its start, the CV's at its end.
+    f_vc, f_cv = by_phone["f"]
+    fu, af = db.transition("CV", "C2", "Both"), db.transition("VC", "C2", "V3")
+    assert (f_vc.kind, f_vc.action_unit, f_vc.degree) == ("VC", af.action_unit, 1.0)
+    assert (f_cv.kind, f_cv.action_unit, f_cv.degree) == ("CV", fu.action_unit, 1.0)
+    f = phones[f_cv.phone]
+    edge = min(0.25 * f.duration, 0.03)  # contact_edge_fraction, contact_edge_max_s
+    assert f_vc.time == pytest.approx(f.start + edge) and f_cv.time == pytest.approx(f.end - edge)
+    # /l/ keeps the paper's single landmark at its centre with the borrowed CV /lu/
+    (l_mark,) = by_phone["l"]
+    lu = db.transition("CV", "C6", "Both")
+    assert (l_mark.kind, l_mark.action_unit, l_mark.degree) == ("CV", lu.action_unit, lu.degree)
+    assert l_mark.time == pytest.approx(phones[l_mark.phone].mid)
     # /s/ after /n/ with no vowel after it: the VC /@s/.
     (s_mark,) = by_phone["s"]
     at_s = db.transition("VC", "C4", "V3")

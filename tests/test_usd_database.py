@@ -69,18 +69,27 @@ def _override_stage(tmp_path, index: int, degree: float):
 def test_when_a_stronger_layer_reauthors_one_degree_then_read_database_returns_it(tmp_path):
     db = default_database()
     keys = list(db.transitions)
-    index = keys.index(("CV", "C1", "V1"))
-    shot = _override_stage(tmp_path, index, 0.6)
+    index = keys.index(("CV", "C4", "V1"))
+    shot = _override_stage(tmp_path, index, 0.35)
     overridden = load_database(shot)
-    assert overridden.transition("CV", "C1", "V1").degree == 0.6
+    assert overridden.transition("CV", "C4", "V1").degree == 0.35
     changed = [k for k in keys if overridden.transitions[k] != db.transitions[k]]
-    assert changed == [("CV", "C1", "V1")]
-    # and the generator uses it: the lips of "pa" close 0.6 as far
+    assert changed == [("CV", "C4", "V1")]
+    # and the generator uses it: the /s/ of "sa" spreads half as far (0.7 -> 0.35)
+    utt = Utterance.from_items([("_", 0.1), ("s", 0.1), ("A:", 0.2), ("_", 0.1)])
+    spread = db.au_index("au05_teethCloseSpread")
+    before = generate(utt, database=db, fps=100).weights[:, spread].max()
+    after = generate(utt, database=overridden, fps=100).weights[:, spread].max()
+    assert np.isclose(before, 0.7, atol=1e-5) and np.isclose(after, 0.35, atol=1e-5)
+
+
+def test_when_a_stronger_layer_weakens_a_bilabial_degree_then_the_lips_still_close(tmp_path):
+    db = default_database()
+    index = list(db.transitions).index(("CV", "C1", "V1"))
+    overridden = load_database(_override_stage(tmp_path, index, 0.6))
     utt = Utterance.from_items([("_", 0.1), ("p", 0.1), ("A:", 0.2), ("_", 0.1)])
     lips = db.au_index("au02_lipsPressed")
-    before = generate(utt, database=db).weights[:, lips].max()
-    after = generate(utt, database=overridden).weights[:, lips].max()
-    assert after < before and np.isclose(after, 0.6 * before, atol=1e-5)  # 1.0 -> 0.6
+    assert generate(utt, database=overridden).weights[:, lips].max() == 1.0  # contacts hold
 
 
 def test_read_database_accepts_a_stage_a_prim_and_a_prim_path(tmp_path):

@@ -1,0 +1,87 @@
+"""Contacts held on every frame: plateaus for p b m, f v, T D inside their own intervals.
+
+A consonant of a contact group (data/generator.json ``contact_groups``) holds its contact
+action unit at ``contact_degree`` from the plateau's start to its end. The plateau keeps the
+middle of the consonant: it starts ``contact_edge_fraction`` of the duration (at most
+``contact_edge_max_s``) after the consonant starts and ends as far before it ends, since
+closing and releasing take time. After a pause (or at the start of speech) the contact is
+made by the consonant's onset: speakers close their lips in the silence before a stop. Before
+a pause it is held to the consonant's end. When frames are known, the plateau also covers the
+frame nearest the consonant's centre, so a consonant between two frames still shows.
+
+The di-viseme landmarks of the consonant decide which action unit holds (the VC's at the
+plateau start, the CV's at its end): the paper's cluster rule picks the shape, and never
+weakens the contact. Other landmarks that fall inside a plateau give way to it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+__all__ = ["ContactMarks", "hold_contacts", "plateaus"]
+
+
+@dataclass(frozen=True)
+class ContactMarks:
+    """The contact consonants (phone indices) and the AU and kind code at each plateau end."""
+
+    phone: np.ndarray
+    first_au: np.ndarray
+    last_au: np.ndarray
+    first_kind: np.ndarray
+    last_kind: np.ndarray
+
+
+def plateaus(phone: np.ndarray, start: np.ndarray, end: np.ndarray, is_pause: np.ndarray,
+             params, utterance_end: float, fps: Fraction | None = None):
+    """(plateau starts, plateau ends) of the contact consonants ``phone``, vectorised."""
+    n = len(start)
+    s, e = start[phone], end[phone]
+    edge = np.minimum(params.contact_edge_fraction * (e - s), params.contact_edge_max_s)
+    after_pause = (phone == 0) | is_pause[np.maximum(phone - 1, 0)]
+    before_pause = (phone == n - 1) | is_pause[np.minimum(phone + 1, n - 1)]
+    first = np.where(after_pause & (s > 0), s, s + edge)
+    last = np.where(before_pause & (e < utterance_end), e, e - edge)
+    if fps is not None:
+        step = fps.denominator / fps.numerator
+        shown = np.floor(0.5 * (s + e) / step + 0.5) * step
+        shown = np.where(shown >= utterance_end, shown - step, shown)  # the last frame rests
+        shown = np.where(shown <= 0.0, shown + step, shown)  # and so does the first
+        ok = (shown > 0.0) & (shown < utterance_end)
+        first = np.where(ok, np.minimum(first, shown), first)
+        last = np.where(ok, np.maximum(last, shown), last)
+    if len(phone) > 1:
+        # neighbouring plateaus meet at most at the boundary of their consonants
+        over = last[:-1] > first[1:]
+        boundary = e[:-1]
+        new_last = np.maximum(first[:-1], np.minimum(last[:-1], boundary))
+        new_first = np.minimum(last[1:], np.maximum(first[1:], boundary))
+        last[:-1] = np.where(over, new_last, last[:-1])
+        first[1:] = np.where(over, new_first, first[1:])
+    return first, last
+
+
+def hold_contacts(marks, held: ContactMarks, start, end, is_pause, params, utterance_end: float,
+                  fps: Fraction | None = None):
+    """Landmark arrays (times, au, degree, kind, phone; sorted by time) with the plateaus
+    of ``held`` added and the landmarks inside them removed."""
+    times, au, degree, kind, phone = marks
+    if not len(held.phone):
+        return marks
+    first, last = plateaus(held.phone, start, end, is_pause, params, utterance_end, fps)
+    k = np.maximum(np.searchsorted(first, times, side="right") - 1, 0)
+    keep = ~((times > first[k]) & (times < last[k]))
+    count = len(held.phone)
+    out = (
+        np.concatenate([times[keep], np.stack([first, last], 1).ravel()]),
+        np.concatenate([au[keep], np.stack([held.first_au, held.last_au], 1).ravel()]),
+        np.concatenate([degree[keep], np.full(2 * count, params.contact_degree)]),
+        np.concatenate([kind[keep], np.stack([held.first_kind, held.last_kind], 1).ravel()
+                        .astype(np.int8)]),
+        np.concatenate([phone[keep], np.repeat(held.phone, 2)]),
+    )
+    order = np.argsort(out[0], kind="stable")
+    return tuple(a[order] for a in out)
