@@ -8,6 +8,7 @@ from .database import Database, default_database
 from .errors import InputError
 from .framerate import parse_fps
 from .methods import diviseme as diviseme_method
+from .reduction import Reduction, default_reduction
 from .tracks import Tracks, frame_times, interpolate
 from .utterance import Utterance
 from .visemes import VisemeTable, default_viseme_table
@@ -24,14 +25,23 @@ def generate(
     database: Database | None = None,
     table: VisemeTable | None = None,
     parameters=None,
+    reduction: bool | Reduction = True,
 ) -> Tracks:
-    """AU weight tracks for ``utterance`` sampled at ``fps``, first frame ``start_frame``."""
+    """AU weight tracks for ``utterance`` sampled at ``fps``, first frame ``start_frame``.
+
+    ``reduction``: True reduces the vowels of unstressed syllables and function words
+    (data/reduction.json), a Reduction uses its own numbers, False gives the paper's
+    unreduced degrees. Contacts are held at full degree either way.
+    """
     fps = parse_fps(fps)
     db = database or default_database()
     table = table or default_viseme_table()
     times = frame_times(utterance.end, fps)
     if method == "diviseme":
-        marks = diviseme_method.landmarks(utterance, db, table, parameters, fps)
+        if reduction is True:
+            reduction = default_reduction()
+        scale = reduction.phone_scales(utterance) if reduction else None
+        marks = diviseme_method.landmarks(utterance, db, table, parameters, fps, scale)
         weights = interpolate(marks, db.au_names, times)
     elif method == "cohen-massaro":
         from .methods import cohen_massaro

@@ -97,8 +97,8 @@ def test_the_sample_head_names_the_upper_incisor_edge_on_its_upper_teeth(repo_ro
     points = teeth.GetAttribute("points").Get()
     edge = points[index]
     ys = [p[1] for p in points]
-    assert abs(edge[0]) < 0.25  # within 2.5 mm of the midline, on a central incisor
-    assert edge[1] - min(ys) < 0.1  # on the cutting edge: within 1 mm of the lowest point
+    assert abs(edge[0]) < 0.2  # within 2 mm of the midline, on a central incisor
+    assert edge[1] - min(ys) < 0.15  # on the rounded cutting edge: within 1.5 mm of its lowest point
     assert check_landmarks(teeth) == []  # a teeth mesh needs none of the face's landmarks
 
 
@@ -106,7 +106,7 @@ def test_the_lip_teeth_distance_is_measured_through_usdskel(sample_shot):
     m = measure_stage(sample_shot)
     assert m.teeth == "/Head/Geom/UpperTeeth"
     # at rest the inner lower lip sits about 9 mm in front of and below the incisor edge
-    assert m.rest["lip_teeth_mm"] == pytest.approx(9.37, abs=0.05)
+    assert m.rest["lip_teeth_mm"] == pytest.approx(9.29, abs=0.05)
     first = m.frames[0]
     assert first.phoneme is None and first.lip_teeth_mm == pytest.approx(m.rest["lip_teeth_mm"],
                                                                          abs=1e-3)

@@ -55,6 +55,8 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
                    help="di-viseme database: a JSON data file or a USD file with a DivisemeDatabase prim")
     g.add_argument("--unknown", choices=["error", "rest"], default="error",
                    help="unknown phoneme symbols fail (default) or become rest")
+    g.add_argument("--no-reduction", action="store_true",
+                   help="the paper's unreduced vowel degrees: no stress or function-word reduction")
 
 
 def generator_kwargs(args: argparse.Namespace) -> dict:
@@ -67,6 +69,7 @@ def generator_kwargs(args: argparse.Namespace) -> dict:
         "fps": parse_fps(args.fps),
         "start_frame": args.start_frame,
         "database": load_database(args.database) if args.database else None,
+        "reduction": not getattr(args, "no_reduction", False),
     }
 
 
@@ -125,5 +128,11 @@ def read_input(args: argparse.Namespace):
     """The command's INPUT as an Utterance, read as the reader options say."""
     from ..readers import read_utterance
 
-    return read_utterance(args.input, format=args.format, alphabet=args.alphabet,
-                          tier=args.tier, unknown=args.unknown)
+    utterance = read_utterance(args.input, format=args.format, alphabet=args.alphabet,
+                               tier=args.tier, unknown=args.unknown)
+    if utterance.words and not getattr(args, "no_reduction", False):
+        from ..speech.stress import has_stress, mark_stress
+
+        if not has_stress(utterance):  # words but no stress marks: eSpeak NG's reading
+            utterance = mark_stress(utterance)
+    return utterance

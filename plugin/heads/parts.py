@@ -115,7 +115,7 @@ def incisor_edge(points: np.ndarray, central: np.ndarray) -> int:
     """Index of the point that best stands for the middle of the central incisors' cutting
     edge (``central``: their point indices): low, in front and near the midline."""
     sel = points[central]
-    score = (sel[:, 1] - sel[:, 1].min()) + (sel[:, 2].max() - sel[:, 2]) + 0.5 * np.abs(sel[:, 0])
+    score = (sel[:, 1] - sel[:, 1].min()) + (sel[:, 2].max() - sel[:, 2]) + np.abs(sel[:, 0])
     return int(central[np.argmin(score)])
 
 

@@ -105,7 +105,7 @@ def pose(parts: dict[str, MeshData], controls: dict, params: dict) -> dict[str, 
     # lips and cheeks in the rest frame, then the jaw carries the lower face
     if c["round"]:
         m = _lip_mask(face, 1.9, 2.4)
-        f[:, 0] *= 1.0 - 0.42 * c["round"] * m
+        f[:, 0] *= 1.0 - params["mouth"]["round_narrowing"] * c["round"] * m
     if c["spread"]:
         m = np.clip(np.abs(s), 0, 1) * _bell((np.abs(s) - 1.0) / 1.3) * _bell(h / 2.2)
         f[:, 0] += x_sign * c["spread"] * m
@@ -145,7 +145,7 @@ def pose(parts: dict[str, MeshData], controls: dict, params: dict) -> dict[str, 
         # rounding seals the outer lips and leaves a small oval opening in the middle
         up, lo = f[up_ids], f[lo_ids]
         mid = 0.5 * (up + lo)
-        oval = 0.9 * np.sqrt(np.clip(1.0 - (s_col / 0.55) ** 2, 0.0, 1.0))
+        oval = params["mouth"]["round_opening"] * np.sqrt(np.clip(1.0 - (s_col / 0.55) ** 2, 0.0, 1.0))
         half = np.zeros_like(up)
         half[:, 1] = 0.5 * oval
         _column_move(face, f, (mid + half - up) * c["round"], 1.0, 1.4)
@@ -163,7 +163,8 @@ def pose(parts: dict[str, MeshData], controls: dict, params: dict) -> dict[str, 
             - teeth["arch_depth"] * (lower[:, 0] / teeth["arch_half_width"]) ** 2
         )
         target = np.stack(
-            [lower[:, 0], np.full(len(lower), teeth["upper_edge"] - 0.05), z_arch + 0.3], 1
+            [lower[:, 0], np.full(len(lower), teeth["upper_edge"] + teeth["tuck_above_edge"]),
+             z_arch + teeth["tuck_in_front"]], 1
         )
         move = (target - lower) * (c["tuck"] * _bell(s_col / 1.15))[:, None]
         _column_move(face, f, move, -1.0, 1.6)

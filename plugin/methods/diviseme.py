@@ -99,9 +99,11 @@ def load_parameters(path: str) -> Parameters:
 
 
 def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
-              params: Parameters | None = None, fps: Fraction | None = None) -> LandmarkSet:
+              params: Parameters | None = None, fps: Fraction | None = None,
+              scale: np.ndarray | None = None) -> LandmarkSet:
     """All landmarks of an utterance, sorted by time; with ``fps`` every contact also
-    covers the frame nearest its centre. Vectorised over phones."""
+    covers the frame nearest its centre; ``scale`` (one factor a phone, reduction.py)
+    multiplies the vowel-target degrees. Vectorised over phones."""
     params = params or default_parameters()
     phones = utterance.phones
     n = len(phones)
@@ -130,7 +132,8 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     g = np.concatenate([first_v[i1], first_v[i2], last_v[i2]])
     ph = np.concatenate([i1, i2, i2])
     order = np.lexsort((t, ph))
-    parts.add(t[order], code.vowel_au[g[order]], code.vowel_degree[g[order]],
+    scale = np.ones(n) if scale is None else np.asarray(scale, dtype=np.float64)
+    parts.add(t[order], code.vowel_au[g[order]], code.vowel_degree[g[order]] * scale[ph[order]],
               np.full(len(t), VOWEL), ph[order])
 
     # Step 2: consonants get the di-viseme of their transitions with the vowels around them,
@@ -147,8 +150,10 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     # k g N h keep the mouth shape of their vowel context (the next vowel, else the last).
     ctx = idx[(gcode == CONTEXT_CODE) & ((vr >= 0) | (vl >= 0))]
     ctx_v = np.where(vr[ctx] >= 0, vr[ctx], vl[ctx])
+    ctx_from = np.where(vr[ctx] >= 0, right[ctx], left[ctx])  # the vowel it takes after
     parts.add(start[ctx] + params.consonant_single_at * dur[ctx], code.vowel_au[ctx_v],
-              code.vowel_degree[ctx_v], np.where(vr[ctx] >= 0, CV, VC), ctx)
+              code.vowel_degree[ctx_v] * scale[np.minimum(ctx_from, n - 1)],
+              np.where(vr[ctx] >= 0, CV, VC), ctx)
 
     cons = (gcode >= 0) & (gcode < len(CONSONANT_GROUPS)) & ~is_target
     prev_target = np.concatenate([[False], is_target[:-1]])

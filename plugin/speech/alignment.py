@@ -16,6 +16,7 @@ from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
+from .stress import mark_stress
 
 #: The acoustic model's input rate and frame rate.
 DECODER_RATE = 16000
@@ -198,5 +199,6 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
     utterance = build(phones, words=[w.word for w in aligned_words], text=transcript,
                       source=source or audio.source or "sync", unknown=unknown,
                       meta={"aligner": "pocketsphinx", "confidence": round(confidence, 4)})
+    utterance = mark_stress(utterance)  # the decoder's dictionary has no stress marks
     return Alignment(utterance, tuple(aligned_words), tuple(decoder_phones), confidence,
                      added, tuple(warnings))
