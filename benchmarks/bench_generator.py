@@ -110,8 +110,8 @@ def main(repeats: int = 3) -> dict:
               f"x{r['frame_ratio_60_to_10']:.2f} the frames "
               f"({r['extra_bytes_per_extra_frame']:.0f} bytes for each added frame)")
     target = results["diviseme"]["seconds_60min"]
-    print(f"target: di-viseme method under 1 s for an hour on one core: "
-          f"{'met' if target < 1.0 else 'NOT met'} ({target:.3f} s)")
+    print(f"target: di-viseme method under 0.25 s for an hour on one core: "
+          f"{'met' if target <= 0.25 else 'NOT met'} ({target:.3f} s)")
     return results
 
 

@@ -120,8 +120,10 @@ def render_markdown(db: Database | None = None, table: VisemeTable | None = None
          f"{timing.closure_approach_s:g} s of the silence; before a pause held to its end",
          "speakers close their lips in the silence before a stop's burst"],
         ["contact between frames", "the plateau also covers the frame nearest the consonant's "
-         "centre (never the first or last frame, which rest)",
-         "a 35 ms /b/ between two frames still shows on the nearer one"],
+         f"centre{' and the other frame beside the centre (unless that lies in a neighbouring contact)' if timing.contact_min_frames == 2 else ''}"
+         " (never the first or last frame, which rest)",
+         "a 35 ms /b/ between two frames still shows; a short contact is held for two frames, "
+         "as animators hold a key shape so that it reads"],
     ])
     lines += ["", "Between landmarks each AU cross-fades linearly (the paper's final stage); the "
               "tracks are sampled at exact rational frame rates (23.976 is 24000/1001).", ""]

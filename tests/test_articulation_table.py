@@ -50,8 +50,9 @@ def test_when_a_frame_is_checked_then_only_the_ranges_it_leaves_come_back():
     assert table.check("p", {"aperture_mm": 0.4}) == []
     (miss,) = table.check("p", {"aperture_mm": 2.5})
     assert (miss.class_name, miss.quantity, miss.value) == ("bilabial", "aperture_mm", 2.5)
-    rounded = table.check("u:", {"width_ratio": 0.95, "protrusion_mm": 4.0})
+    rounded = table.check("u:", {"width_ratio": 0.95, "protrusion_mm": 4.0}, stressed=True)
     assert [d.quantity for d in rounded] == ["width_ratio"]
+    assert table.check("w", {"width_ratio": 0.95, "protrusion_mm": 4.0})  # /w/ at any stress
     # open vowels are judged only when stressed
     assert table.check("{", {"aperture_mm": 5.0}, stressed=False) == []
     assert [d.class_name for d in table.check("{", {"aperture_mm": 5.0}, stressed=True)] == ["open"]

@@ -57,6 +57,18 @@ def _contacts(utterance):
 
 
 @pytest.mark.parametrize("rate", RATES)
+def test_a_short_contact_is_held_on_the_two_frames_either_side_of_its_centre(rate):
+    fps = parse_fps(rate)
+    u = Utterance.from_items([("_", 0.3), ("A:", 0.12), ("f", 0.03), ("A:", 0.12), ("m", 0.025),
+                              ("i:", 0.15), ("_", 0.3)])
+    tracks = generate(u, fps=fps)
+    step = fps.denominator / fps.numerator
+    for i, group in ((2, "C2"), (4, "C1")):
+        k = math.floor(u.phones[i].mid / step)
+        assert np.all(np.abs(_contact_weight(tracks, group)[[k, k + 1]] - 1.0) < 1e-6), (rate, i)
+
+
+@pytest.mark.parametrize("rate", RATES)
 def test_every_contact_is_at_full_degree_on_its_nearest_frame_and_through_its_plateau(rate):
     fps = parse_fps(rate)
     u = Utterance.from_items(CONTEXTS)
@@ -68,6 +80,9 @@ def test_every_contact_is_at_full_degree_on_its_nearest_frame_and_through_its_pl
         assert weight[k] == pytest.approx(1.0, abs=1e-6), (rate, i, phone.symbol)
         start, stop = _plateau(tracks, i)
         inside = (tracks.times >= start) & (tracks.times <= stop)
+        nxt = u.phones[i + 1]
+        if nxt.symbol != PAUSE and TABLE.group_of(nxt.symbol) in PARAMS.contact_groups:
+            inside &= tracks.times < _plateau(tracks, i + 1)[0]  # where two meet, the next shows
         assert np.all(np.abs(weight[inside] - 1.0) < 1e-6), (rate, i, phone.symbol)
         seen += 1
     assert seen == 19
@@ -77,13 +92,20 @@ def test_the_plateau_keeps_the_middle_of_the_consonant_and_reaches_its_edges_at_
     u = Utterance.from_items(CONTEXTS)
     tracks = generate(u, fps=24)
     phones = u.phones
+    def contact(k):
+        return phones[k].symbol != PAUSE and TABLE.group_of(phones[k].symbol) in PARAMS.contact_groups
+
     for i, phone, _group in _contacts(u):
+        if contact(i - 1) or contact(i + 1):
+            continue  # two contacts side by side meet at their boundary
         start, stop = _plateau(tracks, i)
         edge = min(PARAMS.contact_edge_fraction * phone.duration, PARAMS.contact_edge_max_s)
-        shown = _nearest_frame(phone.mid, 24) / 24
+        before, after = math.floor(phone.mid * 24) / 24, (math.floor(phone.mid * 24) + 1) / 24
         after_pause, before_pause = phones[i - 1].symbol == PAUSE, phones[i + 1].symbol == PAUSE
-        assert start == pytest.approx(min(phone.start if after_pause else phone.start + edge, shown))
-        assert stop == pytest.approx(max(phone.end if before_pause else phone.end - edge, shown))
+        # contact_min_frames 2: the frames either side of the centre are held too
+        assert PARAMS.contact_min_frames == 2
+        assert start == pytest.approx(min(phone.start if after_pause else phone.start + edge, before))
+        assert stop == pytest.approx(max(phone.end if before_pause else phone.end - edge, after))
 
 
 def test_when_a_stop_follows_a_pause_then_it_is_closed_by_its_onset_approached_from_rest():
@@ -171,6 +193,7 @@ def test_any_contact_shows_on_its_nearest_frame_at_any_rate(utterance, rate):
     ("contact_degree", 0.0, "contact_degree must be above 0"),
     ("contact_edge_fraction", 0.6, "contact_edge_fraction must be from 0 to below 0.5"),
     ("closure_approach_s", -0.1, "closure_approach_s must not be negative"),
+    ("contact_min_frames", 3, "contact_min_frames must be 1"),
 ])
 def test_when_a_contact_parameter_is_out_of_range_then_generator_json_is_refused(key, value, words):
     from diviseme.datafiles import bundled

@@ -7,6 +7,7 @@ import pytest
 
 from diviseme.database import default_database
 from diviseme.generator import generate
+from diviseme.methods import diviseme as diviseme_method
 from diviseme.utterance import Utterance
 from diviseme.visemes import default_viseme_table
 
@@ -63,8 +64,12 @@ def test_affluence_fl_borrows_fu_and_ns_borrows_at_s():
     assert (f_vc.kind, f_vc.action_unit, f_vc.degree) == ("VC", af.action_unit, 1.0)
     assert (f_cv.kind, f_cv.action_unit, f_cv.degree) == ("CV", fu.action_unit, 1.0)
     f = phones[f_cv.phone]
-    edge = min(0.25 * f.duration, 0.03)  # contact_edge_fraction, contact_edge_max_s
-    assert f_vc.time == pytest.approx(f.start + edge) and f_cv.time == pytest.approx(f.end - edge)
+    params = diviseme_method.default_parameters()
+    edge = min(params.contact_edge_fraction * f.duration, params.contact_edge_max_s)
+    # ... and covers the two frames either side of its centre (contact_min_frames 2)
+    before, after = np.floor(f.mid * 24) / 24, (np.floor(f.mid * 24) + 1) / 24
+    assert f_vc.time == pytest.approx(min(f.start + edge, before))
+    assert f_cv.time == pytest.approx(max(f.end - edge, after))
     # /l/ keeps the paper's single landmark at its centre with the borrowed CV /lu/
     (l_mark,) = by_phone["l"]
     lu = db.transition("CV", "C6", "Both")

@@ -103,7 +103,7 @@ def test_when_reduction_is_off_the_vowel_degrees_are_the_databases(demo):
     was = [lm for lm in reduced.landmarks if lm.kind == "vowel"
            and utterance.words[utterance.phones[lm.phone].word] == "was"]
     w, q = was  # the glide keeps its rounding; the vowel of the function word reduces
-    assert (w.action_unit, w.degree) == ("au07_roundedOpen", 0.85)
+    assert (w.action_unit, w.degree) == ("au07_roundedOpen", 1.0)
     assert (q.action_unit, q.degree) == ("au09_jawOpenWide", pytest.approx(0.85 * 0.4))
 
 

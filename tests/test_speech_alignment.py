@@ -66,7 +66,8 @@ def harvard(shared_data):
 def test_when_the_harvard_sentences_are_aligned_then_most_boundaries_agree_with_gentle(harvard):
     agreement, result = harvard
     assert agreement.boundaries == 309
-    # measured 266/309 = 86.1 % (258/309 with PocketSphinx's default silence probability)
+    # measured 265/309 = 85.8 % (266 before stops moved to their closures, 258 with
+    # PocketSphinx's default silence probability)
     assert agreement.share >= 0.83, f"{agreement.hits}/{agreement.boundaries}"
     assert agreement.median_error <= 0.03
     assert len(result.words) == 86 and result.confidence > 0.8

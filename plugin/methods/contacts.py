@@ -7,7 +7,9 @@ middle of the consonant: it starts ``contact_edge_fraction`` of the duration (at
 closing and releasing take time. After a pause (or at the start of speech) the contact is
 made by the consonant's onset: speakers close their lips in the silence before a stop. Before
 a pause it is held to the consonant's end. When frames are known, the plateau also covers the
-frame nearest the consonant's centre, so a consonant between two frames still shows.
+frame nearest the consonant's centre, so a consonant between two frames still shows; with
+``contact_min_frames`` 2 it covers both frames either side of the centre, so a short
+contact is held for two frames, as animators hold a key shape so that it reads.
 
 The di-viseme landmarks of the consonant decide which action unit holds (the VC's at the
 plateau start, the CV's at its end): the paper's cluster rule picks the shape, and never
@@ -47,12 +49,20 @@ def plateaus(phone: np.ndarray, start: np.ndarray, end: np.ndarray, is_pause: np
     last = np.where(before_pause & (e < utterance_end), e, e - edge)
     if fps is not None:
         step = fps.denominator / fps.numerator
-        shown = np.floor(0.5 * (s + e) / step + 0.5) * step
-        shown = np.where(shown >= utterance_end, shown - step, shown)  # the last frame rests
-        shown = np.where(shown <= 0.0, shown + step, shown)  # and so does the first
-        ok = (shown > 0.0) & (shown < utterance_end)
-        first = np.where(ok, np.minimum(first, shown), first)
-        last = np.where(ok, np.maximum(last, shown), last)
+        centre = 0.5 * (s + e)
+        nearest = np.floor(centre / step + 0.5) * step
+        shown = [(nearest, np.ones(len(phone), bool))]
+        if params.contact_min_frames >= 2:
+            # the other frame beside the centre, unless it lies in a neighbouring contact
+            other = np.where(nearest <= centre, nearest + step, nearest - step)
+            neighbour = np.where(other > e, np.isin(phone + 1, phone), np.isin(phone - 1, phone))
+            shown.append((other, ~(neighbour & ((other > e) | (other < s)))))
+        for t, allowed in shown:
+            t = np.where(t >= utterance_end, t - step, t)  # the last frame rests
+            t = np.where(t <= 0.0, t + step, t)  # and so does the first
+            ok = allowed & (t > 0.0) & (t < utterance_end)
+            first = np.where(ok, np.minimum(first, t), first)
+            last = np.where(ok, np.maximum(last, t), last)
     if len(phone) > 1:
         # neighbouring plateaus meet at most at the boundary of their consonants
         over = last[:-1] > first[1:]

@@ -40,6 +40,7 @@ class Parameters:
     contact_edge_fraction: float = 0.25
     contact_edge_max_s: float = 0.03
     closure_approach_s: float = 0.12
+    contact_min_frames: int = 2
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "generator.json") -> Parameters:
@@ -59,6 +60,7 @@ class Parameters:
                 float(data["contact_edge_fraction"]),
                 float(data["contact_edge_max_s"]),
                 float(data["closure_approach_s"]),
+                data["contact_min_frames"],
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise DatabaseError(f"generator parameters incomplete or malformed ({exc})", where) from None
@@ -78,6 +80,9 @@ class Parameters:
                                 f"({', '.join(CONSONANT_GROUPS)})", where)
         if not 0.0 < params.contact_degree <= 1.0:
             raise DatabaseError("contact_degree must be above 0 and at most 1", where)
+        if params.contact_min_frames not in (1, 2) or isinstance(params.contact_min_frames, bool):
+            raise DatabaseError("contact_min_frames must be 1 (the frame nearest a contact's "
+                                "centre) or 2 (the frames either side of it)", where)
         if not 0.0 <= params.contact_edge_fraction < 0.5:
             raise DatabaseError("contact_edge_fraction must be from 0 to below 0.5 (the plateau "
                                 "keeps the middle of the consonant)", where)
@@ -86,7 +91,8 @@ class Parameters:
 
 _KEYS = ("vowel_target_at", "diphthong_targets_at", "consonant_single_at", "consonant_pair_at",
          "pause_ramp_s", "neutral_vowel_group", "contact_groups", "contact_degree",
-         "contact_edge_fraction", "contact_edge_max_s", "closure_approach_s")
+         "contact_edge_fraction", "contact_edge_max_s", "closure_approach_s",
+         "contact_min_frames")
 
 
 @lru_cache(maxsize=1)

@@ -15,6 +15,7 @@ from ..errors import InputError, SpeechError
 from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
+from .closures import DECODER_STOPS, frame_levels, move_to_closures
 from .dictionary import pronounce, transcript_words
 from .stress import mark_stress
 
@@ -188,6 +189,10 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
             word_index += 1
     if phones and phones[-1].end < audio.duration - 1e-6:
         phones.append(Phone(PAUSE, phones[-1].end, audio.duration, where="end of audio"))
+    # stops start at their closure, not at the burst the decoder fits (speech/closures.py)
+    levels = frame_levels(audio)
+    phones = move_to_closures(phones, levels)
+    decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
     total = sum(d for _, d in scores)
     confidence = sum(d for s, d in scores if s > FIT_SCORE) / total if total else 0.0
     if confidence < min_confidence:

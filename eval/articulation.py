@@ -1,0 +1,234 @@
+"""The articulation evaluation (make eval): real and synthetic speech, synced, posed, judged.
+
+For every shared recording with a reference alignment (../shared/data: CMU ARCTIC a0009 with
+its HTS labels, Harvard list 30 with Gentle's alignment; the MFA TextGrids have no audio and
+are listed as skipped) this runs what ``diviseme sync`` runs: PocketSphinx alignment of the
+audio with its transcript, the generator at 24 fps, the shot on the sample head. It compares
+the aligned phone boundaries with the reference (share within 20 and 50 ms), poses the face
+through UsdSkel at the frame nearest each reference phone's centre and judges it against the
+articulation table (data/articulation.json): bilabials closed, f/v on the teeth, rounding,
+open vowels and the rest. The same judgement runs on synthetic speech (eSpeak NG, as
+``diviseme say``) of the Harvard sentences and of sentences dense in consonant clusters, at 24
+and 30 fps, at eSpeak's own phone centres.
+
+Each row has a target (eval/targets.json); the table is printed, written as JSON, and the
+exit status is 1 when a row misses its target.
+
+usage: python eval/articulation.py [--json OUT.json] [--head HEAD.usda]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = REPO.parent / "shared" / "data"
+HERE = Path(__file__).resolve().parent
+
+RECORDINGS = [
+    {"name": "arctic_a0009", "audio": "audio/arctic_a0009.wav",
+     "reference": "alignments/hts/arctic_a0009_phone.lab", "aligner": "HTS labels",
+     "text": "He turned sharply, and faced Gregson across the table."},
+    {"name": "harvard-list30", "audio": "audio/harvard-sentences-list30.16k.wav",
+     "reference": "alignments/gentle/forced-harvard-sentences-list30.json", "aligner": "Gentle",
+     "text_file": "audio/harvard-sentences-list30.txt"},
+]
+NO_AUDIO = ["alignments/mfa/acoustic_corpus.TextGrid", "alignments/mfa/mfa_michael.TextGrid"]
+CLUSTERS = ("The platform appointment was complete. Stop the camp bus from improving. "
+            "Examples of hamburgers tempt me. Five frogs sat on the van, and the lamp blew out.")
+FPS_REAL = (24,)
+FPS_SYNTHETIC = (24, 30)
+
+
+def _reference_phones(path: Path, aligned):
+    """The reference phones to judge: those whose centre falls in an aligned phone of the
+    same symbol (with that phone's stress; the references have none). Where the two differ
+    (another pronunciation, "was" as /wO:z/ against /wVz/, or another boundary) the shot
+    cannot be asked to show the reference's phoneme; those are counted, not judged."""
+    from diviseme.measure.check import Phone
+    from diviseme.phonemes import PAUSE
+    from diviseme.readers import read_utterance
+
+    reference = read_utterance(path)
+    ours = aligned.phones
+    starts = [q.start for q in ours]
+    import bisect
+
+    out, differ = [], 0
+    for p in reference.phones:
+        if p.symbol == PAUSE:
+            continue
+        k = bisect.bisect_right(starts, p.mid) - 1
+        q = ours[k] if 0 <= k < len(ours) and p.mid < ours[k].end else None
+        if q is None or q.symbol != p.symbol:
+            differ += 1
+            continue
+        out.append(Phone(p.symbol, p.start, p.end, p.stress if p.stress is not None else q.stress))
+    return reference, out, differ
+
+
+def _boundaries(reference, result) -> dict:
+    from diviseme.phonemes import PAUSE
+    from diviseme.speech.scoring import boundary_agreement
+
+    ref = [(p.symbol, p.start, p.end) for p in reference.phones if p.symbol != PAUSE]
+    hyp = [(p.symbol, p.start, p.end) for p in result.utterance.phones if p.symbol != PAUSE]
+    out = {}
+    for ms in (20, 50):
+        a = boundary_agreement(ref, hyp, ms / 1000)
+        out[f"within_{ms}ms"] = {"hits": a.hits, "boundaries": a.boundaries,
+                                 "share": round(a.share, 4)}
+    out["median_error_ms"] = round(1000 * a.median_error, 1)
+    return out
+
+
+def _judge(tracks, phones, head: Path, folder: Path):
+    from diviseme.measure.check import judge
+    from diviseme.measure.mouth import measure_stage
+    from diviseme.usd.shot import write_shot
+
+    shot = write_shot(tracks, folder / "shot.usda", head=head).shot
+    fps = float(tracks.fps)
+    frames = sorted({tracks.start_frame + math.floor(0.5 * (p.start + p.end) * fps + 0.5)
+                     for p in phones} | {tracks.start_frame})
+    frames = [f for f in frames if f <= tracks.end_frame]
+    m = measure_stage(shot, frames=frames)
+    return judge(m, phones=phones, table=None)
+
+
+def _rows(source: str, fps, judged) -> list[dict]:
+    groups = defaultdict(list)
+    for j in judged:
+        groups[(j.class_name, j.quantity)].append(j)
+    rows = []
+    for (cls, quantity), items in sorted(groups.items()):
+        misses = [j for j in items if not j.ok]
+        rows.append({"source": source, "fps": fps, "class": cls, "quantity": quantity,
+                     "range": items[0].range.describe(), "judged": len(items),
+                     "met": len(items) - len(misses),
+                     "misses": [j.to_dict() for j in misses]})
+    return rows
+
+
+def evaluate(head: Path, work: Path) -> dict:
+    from diviseme.generator import generate
+    from diviseme.measure.check import Phone
+    from diviseme.phonemes import PAUSE
+    from diviseme.speech.alignment import align
+    from diviseme.speech.audio import read_audio
+    from diviseme.speech.synthesis import speak
+
+    report = {"recordings": [], "rows": [], "skipped": []}
+    for rec in RECORDINGS:
+        audio_path, ref_path = DATA / rec["audio"], DATA / rec["reference"]
+        if not audio_path.is_file() or not ref_path.is_file():
+            report["skipped"].append({"name": rec["name"], "why": "not in ../shared/data"})
+            continue
+        text = rec.get("text") or (DATA / rec["text_file"]).read_text(encoding="utf-8")
+        t0 = time.perf_counter()
+        result = align(read_audio(audio_path), text, source=str(audio_path))
+        reference, phones, differ = _reference_phones(ref_path, result.utterance)
+        entry = {"name": rec["name"], "reference": rec["aligner"],
+                 "boundaries": _boundaries(reference, result),
+                 "confidence": round(result.confidence, 3),
+                 "phones_judged": len(phones), "phones_differing": differ}
+        for fps in FPS_REAL:
+            tracks = generate(result.utterance, fps=fps)
+            folder = work / f"{rec['name']}-{fps}"
+            report["rows"] += _rows(rec["name"], fps, _judge(tracks, phones, head, folder))
+        entry["seconds"] = round(time.perf_counter() - t0, 2)
+        report["recordings"].append(entry)
+    for path in NO_AUDIO:
+        report["skipped"].append({"name": Path(path).name, "why": "no audio to sync"})
+    harvard_text = DATA / "audio" / "harvard-sentences-list30.txt"
+    texts = {"say-clusters": CLUSTERS}
+    if harvard_text.is_file():
+        texts["say-harvard-list30"] = harvard_text.read_text(encoding="utf-8")
+    for name, text in texts.items():
+        utterance = speak(" ".join(text.split())).utterance
+        phones = [Phone(p.symbol, p.start, p.end, p.stress) for p in utterance.phones
+                  if p.symbol != PAUSE]
+        for fps in FPS_SYNTHETIC:
+            tracks = generate(utterance, fps=fps)
+            report["rows"] += _rows(name, fps, _judge(tracks, phones, head, work / f"{name}-{fps}"))
+    return report
+
+
+def _targets() -> dict:
+    return json.loads((HERE / "targets.json").read_text(encoding="utf-8"))
+
+
+def apply_targets(report: dict) -> bool:
+    targets = _targets()
+    recorded = {r["name"] for r in report["recordings"]}
+    ok = True
+    for row in report["rows"]:
+        kind = targets["recorded" if row["source"] in recorded else "synthetic"]
+        target = kind.get(row["class"], kind["default"])
+        row["share"] = round(row["met"] / row["judged"], 4) if row["judged"] else 1.0
+        row["target"] = target
+        row["ok"] = row["share"] >= target
+        ok &= row["ok"]
+    return ok
+
+
+def print_table(report: dict, out=sys.stdout) -> None:
+    print("boundaries against the reference (phones, silences left out):", file=out)
+    for rec in report["recordings"]:
+        b = rec["boundaries"]
+        print(f"  {rec['name']:<16} vs {rec['reference']:<11} within 20 ms "
+              f"{b['within_20ms']['hits']:>3}/{b['within_20ms']['boundaries']:<3} "
+              f"({100 * b['within_20ms']['share']:.1f} %), within 50 ms "
+              f"{b['within_50ms']['hits']:>3}/{b['within_50ms']['boundaries']:<3} "
+              f"({100 * b['within_50ms']['share']:.1f} %), median {b['median_error_ms']:.0f} ms",
+              file=out)
+        print(f"  {'':<16} {rec['phones_judged']} reference phones judged, "
+              f"{rec['phones_differing']} not (the aligned phone at their centre is another)",
+              file=out)
+    for s in report["skipped"]:
+        print(f"  {s['name']:<16} skipped: {s['why']}", file=out)
+    print("\narticulation at the frame nearest each phone centre (reference phones for "
+          "recordings, eSpeak NG's for say):", file=out)
+    print(f"  {'source':<20} {'fps':>3} {'class':<15} {'quantity':<14} {'range':<9} "
+          f"{'met':>9} {'share':>7} {'target':>6}", file=out)
+    for r in report["rows"]:
+        print(f"  {r['source']:<20} {r['fps']:>3} {r['class']:<15} {r['quantity']:<14} "
+              f"{r['range']:<9} {r['met']:>4}/{r['judged']:<4} {100 * r['share']:>6.1f}% "
+              f"{100 * r['target']:>5.0f}% {'' if r['ok'] else 'MISSED'}", file=out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="eval/articulation.py", description=__doc__.split("\n")[0])
+    parser.add_argument("--json", default=str(REPO / "out" / "eval" / "eval.json"), metavar="OUT")
+    parser.add_argument("--head", default=str(REPO / "sample_stages" / "head" / "head.usda"))
+    args = parser.parse_args(argv)
+    import diviseme  # noqa: F401  (registers the schema)
+    from diviseme.atomic import write_text
+
+    head = Path(args.head)
+    if not head.is_file():
+        print(f"eval: no head at {head}; build it with diviseme head -o {head}", file=sys.stderr)
+        return 1
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="diviseme-eval-") as work:
+        report = evaluate(head, Path(work))
+    ok = apply_targets(report)
+    report["seconds"] = round(time.perf_counter() - started, 1)
+    report["met"] = ok
+    print_table(report)
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    write_text(args.json, json.dumps(report, indent=1) + "\n")
+    print(f"\n{'every row met its target' if ok else 'some rows MISSED their target'}; "
+          f"{report['seconds']:.0f} s; wrote {args.json}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
