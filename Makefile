@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 OUT    ?= out/demo
 
-.PHONY: setup system-deps demo test test-fast bench eval lint samples clean
+.PHONY: setup system-deps demo test test-fast bench lint samples clean
 
 $(VENV)/.stamp: pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
@@ -40,6 +40,7 @@ test-fast: setup
 bench: setup
 	$(PY) benchmarks/run.py
 
+.PHONY: eval
 eval: setup
 	$(PY) eval/articulation.py --json out/eval/eval.json
 

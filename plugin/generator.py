@@ -31,7 +31,9 @@ def generate(
 
     ``reduction``: True reduces the vowels of unstressed syllables and function words
     (data/reduction.json), a Reduction uses its own numbers, False gives the paper's
-    unreduced degrees. Contacts are held at full degree either way.
+    unreduced degrees. Contacts are held at full degree either way. An utterance with words
+    but no stress marks (a TextGrid word tier, Gentle JSON) takes its stress from eSpeak NG's
+    reading of the words.
     """
     fps = parse_fps(fps)
     db = database or default_database()
@@ -40,6 +42,10 @@ def generate(
     if method == "diviseme":
         if reduction is True:
             reduction = default_reduction()
+        if reduction and utterance.words and not any(p.stress is not None for p in utterance.phones):
+            from .speech.stress import mark_stress
+
+            utterance = mark_stress(utterance)  # words but no stress marks: eSpeak NG's reading
         scale = reduction.phone_scales(utterance) if reduction else None
         marks = diviseme_method.landmarks(utterance, db, table, parameters, fps, scale)
         weights = interpolate(marks, db.au_names, times)

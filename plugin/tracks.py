@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -34,41 +33,6 @@ class Landmark:
         return out
 
 
-class LandmarkSet(Sequence):
-    """Landmarks held as arrays (time, AU index or -1 for rest, degree, kind code into
-    LANDMARK_KINDS, phone index or -1), sorted by time; reads as a sequence of Landmark."""
-
-    def __init__(self, times, au, degree, kind, phone, au_names):
-        self.times = np.asarray(times, dtype=np.float64)
-        self.au = np.asarray(au, dtype=np.int64)
-        self.degree = np.asarray(degree, dtype=np.float64)
-        self.kind = np.asarray(kind, dtype=np.int8)
-        self.phone = np.asarray(phone, dtype=np.int64)
-        self.au_names = tuple(au_names)
-
-    @classmethod
-    def from_landmarks(cls, marks, au_names) -> LandmarkSet:
-        if isinstance(marks, LandmarkSet):
-            return marks
-        index = {name: i for i, name in enumerate(au_names)}
-        marks = sorted(marks, key=lambda lm: lm.time)
-        return cls([lm.time for lm in marks],
-                   [-1 if lm.action_unit is None else index[lm.action_unit] for lm in marks],
-                   [lm.degree for lm in marks], [LANDMARK_KINDS.index(lm.kind) for lm in marks],
-                   [-1 if lm.phone is None else lm.phone for lm in marks], au_names)
-
-    def __len__(self) -> int:
-        return len(self.times)
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(len(self)))]
-        au, phone = int(self.au[i]), int(self.phone[i])
-        return Landmark(float(self.times[i]), None if au < 0 else self.au_names[au],
-                        float(self.degree[i]), LANDMARK_KINDS[int(self.kind[i])],
-                        None if phone < 0 else phone)
-
-
 def frame_times(duration: float, fps: Fraction) -> np.ndarray:
     """Times of frames 0..N-1 from 0 to the first frame at or after ``duration``.
 
@@ -92,6 +56,8 @@ def interpolate(landmarks, au_names: list[str], times: np.ndarray) -> np.ndarray
     weights = np.zeros((n_frames, n_aus), dtype=np.float64)
     if not len(landmarks) or n_frames == 0:
         return weights.astype(np.float32)
+    from .landmark_set import LandmarkSet
+
     marks = LandmarkSet.from_landmarks(landmarks, au_names)
     lt, la, ld = marks.times, marks.au, marks.degree
     if marks.au_names != tuple(au_names):
@@ -125,7 +91,7 @@ class Tracks:
     au_names: list[str]
     times: np.ndarray  # seconds from the utterance start, shape (N,)
     weights: np.ndarray  # float32, shape (N, len(au_names)), in [0, 1]
-    landmarks: Sequence[Landmark] = field(default_factory=list)  # a LandmarkSet from generate
+    landmarks: list[Landmark] = field(default_factory=list)  # from generate: a LandmarkSet
     utterance: Utterance | None = None
     method: str = "diviseme"
     viseme_of: list[str] = field(default_factory=list)  # viseme label per phone

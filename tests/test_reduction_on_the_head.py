@@ -153,3 +153,25 @@ def test_when_the_reduction_data_is_broken_then_it_is_refused_naming_the_entry(e
 def test_without_words_or_stress_the_vowels_keep_their_full_degree_but_for_their_height():
     u = Utterance.from_items([("_", 0.2), ("{", 0.1), ("I", 0.1), ("_", 0.2)])
     assert np.allclose(default_reduction().phone_scales(u), [1, 1, 0.55, 1])
+
+
+def test_with_no_reduction_the_tracks_command_gives_the_papers_degrees(shared_data, tmp_path):
+    from diviseme.console import main
+    from diviseme.database import default_database
+
+    grid = shared_data / "alignments" / "mfa" / "acoustic_corpus.TextGrid"
+    reduced, plain = tmp_path / "reduced.json", tmp_path / "plain.json"
+    assert main(["tracks", str(grid), "-o", str(reduced)]) == 0
+    assert main(["tracks", str(grid), "--no-reduction", "-o", str(plain)]) == 0
+    database = {e.degree for e in default_database().vowel_centres.values()}
+
+    def vowel_degrees(path):
+        return [m["degree"] for m in json.loads(path.read_text())["landmarks"]
+                if m["kind"] == "vowel"]
+
+    assert set(vowel_degrees(plain)) <= database
+    cut = vowel_degrees(reduced)
+    assert len(cut) == len(vowel_degrees(plain)) and sum(cut) < 0.8 * sum(vowel_degrees(plain))
+    # the ARPAbet stress digits of the MFA file are kept, and its function words are reduced
+    phonemes = json.loads(reduced.read_text())["phonemes"]
+    assert {p.get("stress") for p in phonemes if "stress" in p} == {0, 1}

@@ -51,12 +51,12 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--fps", default="24",
                    help="frame rate: 24, 25, 30, 48, 60, 23.976, 29.97 or a ratio like 30000/1001")
     g.add_argument("--start-frame", type=int, default=1001, help="number of the first frame (1001)")
+    g.add_argument("--no-reduction", action="store_true",
+                   help="the paper's unreduced vowel degrees: no stress or function-word reduction")
     g.add_argument("--database", default=None,
                    help="di-viseme database: a JSON data file or a USD file with a DivisemeDatabase prim")
     g.add_argument("--unknown", choices=["error", "rest"], default="error",
                    help="unknown phoneme symbols fail (default) or become rest")
-    g.add_argument("--no-reduction", action="store_true",
-                   help="the paper's unreduced vowel degrees: no stress or function-word reduction")
 
 
 def generator_kwargs(args: argparse.Namespace) -> dict:
@@ -128,11 +128,5 @@ def read_input(args: argparse.Namespace):
     """The command's INPUT as an Utterance, read as the reader options say."""
     from ..readers import read_utterance
 
-    utterance = read_utterance(args.input, format=args.format, alphabet=args.alphabet,
-                               tier=args.tier, unknown=args.unknown)
-    if utterance.words and not getattr(args, "no_reduction", False):
-        from ..speech.stress import has_stress, mark_stress
-
-        if not has_stress(utterance):  # words but no stress marks: eSpeak NG's reading
-            utterance = mark_stress(utterance)
-    return utterance
+    return read_utterance(args.input, format=args.format, alphabet=args.alphabet,
+                          tier=args.tier, unknown=args.unknown)

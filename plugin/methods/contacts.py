@@ -53,10 +53,13 @@ def plateaus(phone: np.ndarray, start: np.ndarray, end: np.ndarray, is_pause: np
         nearest = np.floor(centre / step + 0.5) * step
         shown = [(nearest, np.ones(len(phone), bool))]
         if params.contact_min_frames >= 2:
-            # the other frame beside the centre, unless it lies in a neighbouring contact
+            # the other frame beside the centre, unless it lies in a neighbouring contact or
+            # is the frame that shows the contact before or after
             other = np.where(nearest <= centre, nearest + step, nearest - step)
             neighbour = np.where(other > e, np.isin(phone + 1, phone), np.isin(phone - 1, phone))
-            shown.append((other, ~(neighbour & ((other > e) | (other < s)))))
+            taken = (np.abs(other - np.roll(nearest, 1)) < 1e-9 * step) | \
+                (np.abs(other - np.roll(nearest, -1)) < 1e-9 * step)
+            shown.append((other, ~(neighbour & ((other > e) | (other < s))) & ~taken))
         for t, allowed in shown:
             t = np.where(t >= utterance_end, t - step, t)  # the last frame rests
             t = np.where(t <= 0.0, t + step, t)  # and so does the first

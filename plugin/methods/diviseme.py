@@ -20,8 +20,9 @@ import numpy as np
 from ..database import Database
 from ..datafiles import bundled, load_json
 from ..errors import DatabaseError
+from ..landmark_set import LandmarkSet
 from ..phonemes import PAUSE
-from ..tracks import LANDMARK_KINDS, LandmarkSet
+from ..tracks import LANDMARK_KINDS
 from ..utterance import Utterance
 from ..visemes import CONSONANT_GROUPS, CONTEXT, VOWEL_GROUPS, VisemeTable
 from .contacts import ContactMarks, hold_contacts

@@ -15,9 +15,7 @@ from ..errors import InputError, SpeechError
 from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
-from .closures import DECODER_STOPS, frame_levels, move_to_closures
 from .dictionary import pronounce, transcript_words
-from .stress import mark_stress
 
 #: The acoustic model's input rate and frame rate.
 DECODER_RATE = 16000
@@ -190,6 +188,9 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
     if phones and phones[-1].end < audio.duration - 1e-6:
         phones.append(Phone(PAUSE, phones[-1].end, audio.duration, where="end of audio"))
     # stops start at their closure, not at the burst the decoder fits (speech/closures.py)
+    from .closures import DECODER_STOPS, frame_levels, move_to_closures
+    from .stress import mark_stress
+
     levels = frame_levels(audio)
     phones = move_to_closures(phones, levels)
     decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
