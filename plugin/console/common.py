@@ -51,10 +51,10 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--fps", default="24",
                    help="frame rate: 24, 25, 30, 48, 60, 23.976, 29.97 or a ratio like 30000/1001")
     g.add_argument("--start-frame", type=int, default=1001, help="number of the first frame (1001)")
-    g.add_argument("--no-reduction", action="store_true",
-                   help="the paper's unreduced vowel degrees: no stress or function-word reduction")
     g.add_argument("--database", default=None,
                    help="di-viseme database: a JSON data file or a USD file with a DivisemeDatabase prim")
+    g.add_argument("--no-reduction", action="store_true",
+                   help="the paper's unreduced vowel degrees: no stress or function-word reduction")
     g.add_argument("--unknown", choices=["error", "rest"], default="error",
                    help="unknown phoneme symbols fail (default) or become rest")
 
