@@ -161,7 +161,10 @@ def test_measure_plot_reads_the_living_head_back_from_the_stage(face, sample_hea
     assert motion.joint_names == ["root/neck", "root/neck/head"]
 
     fig = measurement_figure(m, motion=motion)
-    assert len(fig.axes) == 6
+    # strip, aperture, width, protrusion, lip-teeth (the sample head names upperIncisorEdge),
+    # then the shapes and angles lanes
+    assert len(fig.axes) == 7
+    assert fig.axes[4].get_ylabel() == "lower lip to\nupper teeth\n(mm)"
     angles = _lines(_lane(fig, ANGLES_LANE))
     for line in angles.values():
         assert np.array_equal(_drawn(line)[1], motion.angles[:, ANGLES.index(line.get_gid())])

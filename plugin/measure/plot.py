@@ -12,6 +12,8 @@ from .mouth import Measurement
 
 SERIES = (("aperture_mm", "lip aperture", "#d62728"), ("width_mm", "mouth width", "#1f77b4"),
           ("protrusion_mm", "lip protrusion", "#2ca02c"))
+#: drawn too when the head names upperIncisorEdge
+LIP_TEETH = ("lip_teeth_mm", "lower lip to\nupper teeth", "#9467bd")
 
 
 def stage_motion(measurement: Measurement):
@@ -28,8 +30,9 @@ def stage_motion(measurement: Measurement):
 
 
 def measurement_figure(measurement: Measurement, title: str = "", motion=None):
-    """The figure: the phoneme strip, three curves in mm, then the lanes of ``motion``
-    (a diviseme.usd.stage_motion.StageMotion: its shapes, then its head rotation)."""
+    """The figure: the phoneme strip, three curves in mm (four with the lip-teeth distance),
+    then the lanes of ``motion`` (a diviseme.usd.stage_motion.StageMotion: its shapes, then
+    its head rotation)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -42,11 +45,12 @@ def measurement_figure(measurement: Measurement, title: str = "", motion=None):
         extra.append(SHAPES_LANE)
     if motion is not None and motion.angles is not None:
         extra.append(ANGLES_LANE)
+    series = SERIES + ((LIP_TEETH,) if measurement.teeth else ())
     fig = Figure(figsize=(max(8.0, min(30.0, 4 + 3.5 * end)) + (1.8 if extra else 0.0),
-                          7.0 + 1.9 * len(extra)), dpi=100)
+                          7.0 + 1.9 * (len(series) - 3) + 1.9 * len(extra)), dpi=100)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(4 + len(extra), 1, sharex=True,
-                        gridspec_kw={"height_ratios": [0.5, 1, 1, 1] + [1.1] * len(extra)})
+    axes = fig.subplots(1 + len(series) + len(extra), 1, sharex=True,
+                        gridspec_kw={"height_ratios": [0.5] + [1] * len(series) + [1.1] * len(extra)})
     strip = axes[0]
     strip.set_yticks([])
     strip.set_ylim(0, 1)
@@ -57,12 +61,12 @@ def measurement_figure(measurement: Measurement, title: str = "", motion=None):
         for ax in axes[1:]:
             ax.axvline(start, color="#cccccc", lw=0.6, zorder=0)
     strip.set_title(title or f"{Path(measurement.stage).name}: mouth measured through UsdSkel")
-    for ax, (key, label, colour) in zip(axes[1:], SERIES):
+    for ax, (key, label, colour) in zip(axes[1:], series):
         ax.plot(times, measurement.column(key), color=colour, lw=1.8, marker=".", ms=4)
         ax.set_ylabel(f"{label}\n(mm)")
         ax.grid(alpha=0.3)
     span = (float(times[0]), float(times[-1])) if len(times) else (0.0, 1.0)
-    for name, ax in zip(extra, axes[4:]):
+    for name, ax in zip(extra, axes[1 + len(series):]):
         if name == SHAPES_LANE:
             motion_lane(ax, name, times, motion.weights, motion.shape_names, None, *span)
         else:
