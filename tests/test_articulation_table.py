@@ -149,3 +149,23 @@ def test_judgements_are_made_at_the_class_moment_of_each_phone(sample_shot):
     for j in judged:
         frame = next(f for f in m.frames if f.frame == j.frame)
         assert frame.phoneme == j.phoneme  # the frame shown for the phone lies inside it
+
+
+def test_on_a_head_without_the_incisor_landmark_the_lip_teeth_range_is_not_judged(tmp_path,
+                                                                                   capsys):
+    from usd_test_heads import arkit_head
+
+    from diviseme.generator import generate
+    from diviseme.usd.shot import write_shot
+    from diviseme.utterance import Utterance
+
+    head = arkit_head(tmp_path / "head.usda")
+    tracks = generate(Utterance.from_items([("_", 0.2), ("f", 0.1), ("A:", 0.2), ("m", 0.1),
+                                            ("_", 0.2)]))
+    shot = write_shot(tracks, tmp_path / "shot" / "shot.usda", head=head, mapping="arkit").shot
+    m = measure_stage(shot)
+    assert m.teeth is None and m.frames[0].lip_teeth_mm is None
+    judged = judge(m)
+    assert judged and all(j.quantity != "lip_teeth_mm" for j in judged)
+    main(["measure", str(shot), "--check"])
+    assert "lip_teeth_mm not judged: no mesh names the upperIncisorEdge" in capsys.readouterr().err

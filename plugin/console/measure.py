@@ -86,6 +86,9 @@ def _body(args) -> int:
 
     judged = judge(m, table)
     failed = [j for j in judged if not j.ok]
+    if m.teeth is None and any("lip_teeth_mm" in c.ranges for c in table.classes):
+        common.info(args, f"{args.stage}: lip_teeth_mm not judged: no mesh names the "
+                          "upperIncisorEdge landmark (see docs/articulation.md)")
     if args.json:
         data = m.to_json_dict()
         data["check"] = {"judged": len(judged), "departures": len(failed),

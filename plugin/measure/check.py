@@ -36,23 +36,22 @@ class Judgement:
     time: float
     class_name: str
     quantity: str
-    value: float | None  # None when the shot cannot measure it (no upperIncisorEdge)
+    value: float
     range: Range
 
     @property
     def ok(self) -> bool:
-        return self.value is not None and self.range.contains(self.value)
+        return self.range.contains(self.value)
 
     def to_dict(self) -> dict:
         return {"phone": self.phone, "phoneme": self.phoneme, "frame": self.frame,
                 "time": round(self.time, 6), "class": self.class_name, "quantity": self.quantity,
-                "value": None if self.value is None else round(self.value, 4),
+                "value": round(self.value, 4),
                 "range": self.range.describe(), "ok": self.ok}
 
     def describe(self) -> str:
-        value = "unmeasured" if self.value is None else f"{self.value:.2f}"
         return (f"frame {self.frame} /{self.phoneme}/ ({self.class_name}): {self.quantity} "
-                f"{value}, expected {self.range.describe()}")
+                f"{self.value:.2f}, expected {self.range.describe()}")
 
 
 def speech_phones(m: Measurement) -> list[Phone]:
@@ -75,7 +74,8 @@ def frame_values(m: Measurement, f: FrameMeasure) -> dict[str, float | None]:
 def judge(m: Measurement, table: ArticulationTable | None = None,
           phones: Sequence[Phone] | None = None) -> list[Judgement]:
     """Every range of the table judged on every phone it concerns (``phones`` defaults to
-    the shot's speech), at the frame nearest the class's moment in the phone."""
+    the shot's speech), at the frame nearest the class's moment in the phone. A quantity the
+    shot cannot measure (lip_teeth_mm on a head without upperIncisorEdge) is not judged."""
     table = table or default_articulation()
     phones = speech_phones(m) if phones is None else list(phones)
     speech = m.speech
@@ -93,6 +93,8 @@ def judge(m: Measurement, table: ArticulationTable | None = None,
                 continue
             values = frame_values(m, measured)
             for quantity, rng in cls.ranges.items():
+                if values.get(quantity) is None:
+                    continue  # not measurable on this head (no upperIncisorEdge): not judged
                 out.append(Judgement(i, phone.symbol, frame, (frame - first) / fps, cls.name,
                                      quantity, values.get(quantity), rng))
     return out
