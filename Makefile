@@ -43,6 +43,10 @@ test-fast: setup
 bench: setup
 	$(PY) benchmarks/run.py
 
+.PHONY: eval
+eval: setup
+	$(PY) eval/articulation.py --json out/eval/eval.json
+
 lint: setup
 	$(PY) -m ruff check .
 

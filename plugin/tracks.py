@@ -41,24 +41,26 @@ def frame_times(duration: float, fps: Fraction) -> np.ndarray:
     return np.arange(count, dtype=np.float64) * (fps.denominator / fps.numerator)
 
 
-def interpolate(landmarks: list[Landmark], au_names: list[str], times: np.ndarray) -> np.ndarray:
+def interpolate(landmarks, au_names: list[str], times: np.ndarray) -> np.ndarray:
     """Cross-fade linearly between consecutive landmarks, sampled at ``times``.
 
-    Between landmarks L0 (AU a, degree d0) and L1 (AU b, degree d1) at fraction u, AU a
-    gets d0*(1-u) and AU b gets d1*u (the two add when a == b). Before the first and
-    after the last landmark the nearest one holds. Vectorised over frames.
+    ``landmarks``: a LandmarkSet or Landmarks. Between landmarks L0 (AU a, degree d0) and
+    L1 (AU b, degree d1) at fraction u, AU a gets d0*(1-u) and AU b gets d1*u (the two add
+    when a == b). Before the first and after the last landmark the nearest one holds.
+    Vectorised over frames.
     """
     n_frames, n_aus = len(times), len(au_names)
     weights = np.zeros((n_frames, n_aus), dtype=np.float64)
-    if not landmarks or n_frames == 0:
+    if not len(landmarks) or n_frames == 0:
         return weights.astype(np.float32)
-    index = {name: i for i, name in enumerate(au_names)}
-    lt = np.fromiter((lm.time for lm in landmarks), dtype=np.float64, count=len(landmarks))
-    la = np.fromiter((-1 if lm.action_unit is None else index[lm.action_unit] for lm in landmarks),
-                     dtype=np.int64, count=len(landmarks))
-    ld = np.fromiter((lm.degree for lm in landmarks), dtype=np.float64, count=len(landmarks))
-    order = np.argsort(lt, kind="stable")
-    lt, la, ld = lt[order], la[order], ld[order]
+    from .landmark_set import LandmarkSet
+
+    marks = LandmarkSet.from_landmarks(landmarks, au_names)
+    lt, la, ld = marks.times, marks.au, marks.degree
+    if marks.au_names != tuple(au_names):
+        index = {name: i for i, name in enumerate(au_names)}
+        remap = np.array([index[name] for name in marks.au_names] + [-1], dtype=np.int64)
+        la = remap[la]
     if len(lt) == 1:
         if la[0] >= 0:
             weights[:, la[0]] = ld[0]
@@ -86,7 +88,7 @@ class Tracks:
     au_names: list[str]
     times: np.ndarray  # seconds from the utterance start, shape (N,)
     weights: np.ndarray  # float32, shape (N, len(au_names)), in [0, 1]
-    landmarks: list[Landmark] = field(default_factory=list)
+    landmarks: list[Landmark] = field(default_factory=list)  # from generate: a LandmarkSet
     utterance: Utterance | None = None
     method: str = "diviseme"
     viseme_of: list[str] = field(default_factory=list)  # viseme label per phone

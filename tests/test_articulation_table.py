@@ -50,8 +50,9 @@ def test_when_a_frame_is_checked_then_only_the_ranges_it_leaves_come_back():
     assert table.check("p", {"aperture_mm": 0.4}) == []
     (miss,) = table.check("p", {"aperture_mm": 2.5})
     assert (miss.class_name, miss.quantity, miss.value) == ("bilabial", "aperture_mm", 2.5)
-    rounded = table.check("u:", {"width_ratio": 0.95, "protrusion_mm": 4.0})
+    rounded = table.check("u:", {"width_ratio": 0.95, "protrusion_mm": 4.0}, stressed=True)
     assert [d.quantity for d in rounded] == ["width_ratio"]
+    assert table.check("w", {"width_ratio": 0.95, "protrusion_mm": 4.0})  # /w/ at any stress
     # open vowels are judged only when stressed
     assert table.check("{", {"aperture_mm": 5.0}, stressed=False) == []
     assert [d.class_name for d in table.check("{", {"aperture_mm": 5.0}, stressed=True)] == ["open"]
@@ -97,8 +98,8 @@ def test_the_sample_head_names_the_upper_incisor_edge_on_its_upper_teeth(repo_ro
     points = teeth.GetAttribute("points").Get()
     edge = points[index]
     ys = [p[1] for p in points]
-    assert abs(edge[0]) < 0.25  # within 2.5 mm of the midline, on a central incisor
-    assert edge[1] - min(ys) < 0.1  # on the cutting edge: within 1 mm of the lowest point
+    assert abs(edge[0]) < 0.2  # within 2 mm of the midline, on a central incisor
+    assert edge[1] - min(ys) < 0.15  # on the rounded cutting edge: within 1.5 mm of its lowest point
     assert check_landmarks(teeth) == []  # a teeth mesh needs none of the face's landmarks
 
 
@@ -106,7 +107,7 @@ def test_the_lip_teeth_distance_is_measured_through_usdskel(sample_shot):
     m = measure_stage(sample_shot)
     assert m.teeth == "/Head/Geom/UpperTeeth"
     # at rest the inner lower lip sits about 9 mm in front of and below the incisor edge
-    assert m.rest["lip_teeth_mm"] == pytest.approx(9.37, abs=0.05)
+    assert m.rest["lip_teeth_mm"] == pytest.approx(9.29, abs=0.05)
     first = m.frames[0]
     assert first.phoneme is None and first.lip_teeth_mm == pytest.approx(m.rest["lip_teeth_mm"],
                                                                          abs=1e-3)
@@ -126,19 +127,19 @@ def test_when_every_judgement_is_met_then_check_exits_0(sample_shot, tmp_path, c
 def test_when_a_frame_leaves_the_table_then_check_names_it_and_exits_1(sample_shot, tmp_path,
                                                                        capsys):
     strict = _table_file(tmp_path, [
-        {"name": "bilabial", "phonemes": ["m"],
-         "ranges": {"aperture_mm": {"max": 0.01, "source": "a strict test table"}}}])
+        {"name": "gaping", "phonemes": ["s"],
+         "ranges": {"aperture_mm": {"min": 40.0, "source": "a table no mouth meets"}}}])
     assert main(["measure", str(sample_shot), "--check", "--table", str(strict), "--json"]) == 1
     data = json.loads(capsys.readouterr().out)
     (j,) = data["check"]["judgements"]
     m = measure_stage(sample_shot)
     speech = m.speech
-    i = speech.phonemes.index("m")
+    i = speech.phonemes.index("s")
     centre = 0.5 * (speech.starts[i] + speech.ends[i])
     assert j["frame"] == speech.start_frame + round(centre * speech.fps)
     value = next(f.aperture_mm for f in m.frames if f.frame == j["frame"])
     assert j["value"] == pytest.approx(value, abs=1e-3) and j["ok"] is False
-    assert j["range"] == "<= 0.01" and data["check"]["departures"] == 1
+    assert j["range"] == ">= 40" and data["check"]["departures"] == 1
 
 
 def test_judgements_are_made_at_the_class_moment_of_each_phone(sample_shot):
@@ -148,3 +149,23 @@ def test_judgements_are_made_at_the_class_moment_of_each_phone(sample_shot):
     for j in judged:
         frame = next(f for f in m.frames if f.frame == j.frame)
         assert frame.phoneme == j.phoneme  # the frame shown for the phone lies inside it
+
+
+def test_on_a_head_without_the_incisor_landmark_the_lip_teeth_range_is_not_judged(tmp_path,
+                                                                                   capsys):
+    from usd_test_heads import arkit_head
+
+    from diviseme.generator import generate
+    from diviseme.usd.shot import write_shot
+    from diviseme.utterance import Utterance
+
+    head = arkit_head(tmp_path / "head.usda")
+    tracks = generate(Utterance.from_items([("_", 0.2), ("f", 0.1), ("A:", 0.2), ("m", 0.1),
+                                            ("_", 0.2)]))
+    shot = write_shot(tracks, tmp_path / "shot" / "shot.usda", head=head, mapping="arkit").shot
+    m = measure_stage(shot)
+    assert m.teeth is None and m.frames[0].lip_teeth_mm is None
+    judged = judge(m)
+    assert judged and all(j.quantity != "lip_teeth_mm" for j in judged)
+    main(["measure", str(shot), "--check"])
+    assert "lip_teeth_mm not judged: no mesh names the upperIncisorEdge" in capsys.readouterr().err

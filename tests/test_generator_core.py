@@ -7,6 +7,7 @@ import pytest
 
 from diviseme.database import default_database
 from diviseme.generator import generate
+from diviseme.methods import diviseme as diviseme_method
 from diviseme.utterance import Utterance
 from diviseme.visemes import default_viseme_table
 
@@ -56,10 +57,24 @@ def test_affluence_fl_borrows_fu_and_ns_borrows_at_s():
     for lm in tracks.landmarks:
         if lm.phone is not None and lm.kind in ("CV", "VC"):
             by_phone.setdefault(phones[lm.phone].symbol, []).append(lm)
-    # /f/: VC from the preceding vowel, then the CV /fu/ for the /fl/ cluster.
-    f_cv = [lm for lm in by_phone["f"] if lm.kind == "CV"][0]
-    fu = db.transition("CV", "C2", "Both")
-    assert (f_cv.action_unit, f_cv.degree) == (fu.action_unit, fu.degree)
+    # /f/: VC from the preceding vowel, then the CV /fu/ for the /fl/ cluster. The contact
+    # is held at full degree over a plateau: the VC's AU at its start, the CV's at its end.
+    f_vc, f_cv = by_phone["f"]
+    fu, af = db.transition("CV", "C2", "Both"), db.transition("VC", "C2", "V3")
+    assert (f_vc.kind, f_vc.action_unit, f_vc.degree) == ("VC", af.action_unit, 1.0)
+    assert (f_cv.kind, f_cv.action_unit, f_cv.degree) == ("CV", fu.action_unit, 1.0)
+    f = phones[f_cv.phone]
+    params = diviseme_method.default_parameters()
+    edge = min(params.contact_edge_fraction * f.duration, params.contact_edge_max_s)
+    # ... and covers the two frames either side of its centre (contact_min_frames 2)
+    before, after = np.floor(f.mid * 24) / 24, (np.floor(f.mid * 24) + 1) / 24
+    assert f_vc.time == pytest.approx(min(f.start + edge, before))
+    assert f_cv.time == pytest.approx(max(f.end - edge, after))
+    # /l/ keeps the paper's single landmark at its centre with the borrowed CV /lu/
+    (l_mark,) = by_phone["l"]
+    lu = db.transition("CV", "C6", "Both")
+    assert (l_mark.kind, l_mark.action_unit, l_mark.degree) == ("CV", lu.action_unit, lu.degree)
+    assert l_mark.time == pytest.approx(phones[l_mark.phone].mid)
     # /s/ after /n/ with no vowel after it: the VC /@s/.
     (s_mark,) = by_phone["s"]
     at_s = db.transition("VC", "C4", "V3")

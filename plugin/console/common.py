@@ -93,6 +93,8 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
                    help="number of the first frame (1001; within USD's 32-bit int range)")
     g.add_argument("--database", default=None,
                    help="di-viseme database: a JSON data file or a USD file with a DivisemeDatabase prim")
+    g.add_argument("--no-reduction", action="store_true",
+                   help="the paper's unreduced vowel degrees: no stress or function-word reduction")
     g.add_argument("--unknown", choices=["error", "rest"], default="error",
                    help="unknown phoneme symbols fail (default) or become rest")
 

@@ -81,6 +81,7 @@ class ShotSettings:
     fps: Fraction = Fraction(24)
     start_frame: int = 1001
     database: str | None = None  # JSON data file or USD file with a DivisemeDatabase prim
+    reduction: bool = True  # stress and function-word reduction of vowels (data/reduction.json)
     head: str | None = None  # None: the bundled sample head
     mapping: str | None = None  # JSON mapping file or a bundled name (arkit)
     skel_root: str | None = None  # the head's SkelRoot prim path when it has several
@@ -191,7 +192,7 @@ class ShotSettings:
 
 
 #: the ShotSettings fields that are keyword arguments of diviseme.generator.generate
-GENERATOR_FIELDS = ("method", "fps", "start_frame")
+GENERATOR_FIELDS = ("method", "fps", "start_frame", "reduction")
 
 #: flat names that differ from the field's own, so no two sections collide
 _FLAT_ALIASES = {"source.kind": "kind", "source.path": "path", "source.text": "source_text",

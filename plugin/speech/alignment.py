@@ -258,6 +258,13 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
             word_index += 1
     if phones and phones[-1].end < audio.duration - 1e-6:
         phones.append(Phone(PAUSE, phones[-1].end, audio.duration, where="end of audio"))
+    # stops start at their closure, not at the burst the decoder fits (speech/closures.py)
+    from .closures import DECODER_STOPS, frame_levels, move_to_closures
+    from .stress import mark_stress
+
+    levels = frame_levels(audio)
+    phones = move_to_closures(phones, levels)
+    decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
     total = sum(d for _, d in scores)
     confidence = sum(d for s, d in scores if s > FIT_SCORE) / total if total else 0.0
     if confidence < min_confidence:
@@ -269,5 +276,6 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
     utterance = build(phones, words=[w.word for w in aligned_words], text=transcript,
                       source=source or audio.source or "sync", unknown=unknown,
                       meta={"aligner": "pocketsphinx", "confidence": round(confidence, 4)})
+    utterance = mark_stress(utterance)  # the decoder's dictionary has no stress marks
     return Alignment(utterance, tuple(aligned_words), tuple(decoder_phones), confidence,
                      added, tuple(warnings))
