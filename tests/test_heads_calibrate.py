@@ -48,11 +48,11 @@ def test_when_the_sentence_is_judged_on_ict_then_only_the_known_two_frames_depar
         head, tmp_path, repo_root):
     failed = _judged(head, tmp_path, repo_root / "sample_stages/shots/all-visemes/input.json",
                      "all-visemes")
-    # /I/ shares au11 with /{/ (Vowel 3), which the open class needs wide; the /m/ of
-    # "smooth" lasts 70 ms, so its judged frame is 11% into the rounded /u:/
-    assert [(j.phoneme, j.class_name, j.frame) for j in failed] == [
-        ("I", "near-close", 1045), ("m", "bilabial", 1049)]
-    assert failed[1].value < 2.0
+    # the held contacts close the 70 ms /m/ of "smooth" and reduction narrows /I/; the one
+    # departure left is the /i:/ of "she": a function word, so its degree is reduced and the
+    # arkit smile shapes no longer spread ICT's lips past rest
+    assert [(j.phoneme, j.class_name, j.frame) for j in failed] == [("i:", "spread", 1033)]
+    assert 0.95 < failed[0].value < 1.02
 
 
 def test_when_a_mapping_is_off_then_calibration_brings_its_classes_into_the_table(head):
