@@ -98,17 +98,21 @@ class _Aligner:
 
     def word_segments(self, pcm: bytes, words: list[str]):
         """The first pass alone: (word, first frame, last frame) over the whole take, or None."""
-        d = self.decoder
         try:
-            d.set_align_text(" ".join(words))
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
-            if d.hyp() is None:
+            if not self._word_pass(pcm, words):
                 return None
-            return [(s.word, s.start_frame, s.end_frame) for s in d.seg()]
+            return [(s.word, s.start_frame, s.end_frame) for s in self.decoder.seg()]
         except RuntimeError:
             return None
+
+    def _word_pass(self, pcm: bytes, words: list[str]) -> bool:
+        """Decode the take against the words; True when the decoder found a hypothesis."""
+        d = self.decoder
+        d.set_align_text(" ".join(words))
+        d.start_utt()
+        d.process_raw(pcm, full_utt=True)
+        d.end_utt()
+        return d.hyp() is not None
 
     def align_long(self, pcm: bytes, words: list[str]):
         """Phones of a long take, chunk by chunk between the word boundaries of a first pass.
@@ -136,11 +140,7 @@ class _Aligner:
     def align(self, pcm: bytes, words: list[str]):
         d = self.decoder
         try:
-            d.set_align_text(" ".join(words))
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
-            if d.hyp() is None:
+            if not self._word_pass(pcm, words):
                 return None
             d.set_alignment()
             d.start_utt()
