@@ -35,6 +35,11 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
         if Sdf.Layer.FindOrOpenRelativeToLayer(root, sub) is None:
             raise StageError(f"cannot load its sublayer {sub}; the shot is incomplete without it",
                              str(path))
+    for error in stage.GetCompositionErrors():  # a head reference that did not resolve
+        if "reference" in str(error).lower() or "asset" in str(error).lower():
+            raise StageError(f"a character's head does not compose: {str(error).strip()[:300]} "
+                             "(a moved head, or the bundled head without 'eval \"$(diviseme "
+                             "env)\"' in another USD host)", str(path))
     return stage
 
 

@@ -45,7 +45,7 @@ def test_when_generating_then_the_shot_and_its_layer_are_written(tmp_path, utter
     err = capsys.readouterr().err
     assert "AUs bound by names" in err and "frames 1001-1025" in err
     stage = Usd.Stage.Open(str(out))
-    assert stage.GetPrimAtPath("/Head/Skel/SpeechAnim").GetAttribute(
+    assert stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim").GetAttribute(
         "blendShapeWeights").GetNumTimeSamples() == 25
     assert (out.parent / "shot.anim.usda").is_file()
 
@@ -60,8 +60,8 @@ def test_when_options_are_given_then_they_reach_the_layers(tmp_path, utterance, 
     assert capsys.readouterr().err == ""
     stage = Usd.Stage.Open(str(out))
     assert stage.GetTimeCodesPerSecond() == 25 and stage.GetStartTimeCode() == 1
-    assert not stage.GetPrimAtPath("/Camera")
-    anim = stage.GetPrimAtPath("/Head/Skel/SpeechAnim")
+    assert not stage.GetPrimAtPath("/World/Camera")
+    anim = stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")
     assert "jawOpen" in anim.GetAttribute("blendShapes").Get()
     assert anim.GetAttribute("diviseme:speech:text").Get() == "a fluent line"
 
@@ -73,7 +73,7 @@ def test_when_cohen_massaro_is_asked_then_the_method_is_recorded(tmp_path, utter
     assert diviseme(["generate", str(utterance), "--head", str(head), "-o", str(out),
                      "--method", "cohen-massaro", "-q"]) == 0
     stage = Usd.Stage.Open(str(out))
-    anim = stage.GetPrimAtPath("/Head/Skel/SpeechAnim")
+    anim = stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")
     assert anim.GetAttribute("diviseme:speech:method").Get() == "cohen-massaro"
 
 

@@ -21,7 +21,7 @@ from diviseme.utterance import Utterance
 LINE = [("_", 0.3), ("p", 0.08), ("A:", 0.2), ("b", 0.07), ("i:", 0.18), ("m", 0.08),
         ("@", 0.12), ("p", 0.09), ("u:", 0.22), ("m", 0.08), ("_", 0.6), ("b", 0.07),
         ("{", 0.16), ("m", 0.09), ("O:", 0.2), ("p", 0.1), ("_", 0.3)]
-ANIM = "/Head/Skel/SpeechAnim"
+ANIM = "/World/Head/Skel/SpeechAnim"
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_when_the_head_moves_then_the_layer_rotates_its_neck_and_head_joints(tmp
     # the posed face follows: the nose tip swings by the rotation about the neck, no more
     still = write_shot(animate(speech, seed=1, head_motion=False), tmp_path / "still.usda",
                        head=sample_head, camera=False)
-    face = "/Head/Geom/Face"
+    face = "/World/Head/Geom/Face"
     moved = SkelPoser(stage).world_points(face, frame)
     rest = SkelPoser(Usd.Stage.Open(str(still.shot))).world_points(face, frame)
     shift = np.linalg.norm(moved - rest, axis=1)

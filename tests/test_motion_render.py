@@ -54,7 +54,7 @@ def _shot(folder: Path, name: str, params: Path, *extra: str) -> Path:
                    *extra])
     assert rc == 0
     stage = Usd.Stage.Open(str(out))
-    UsdGeom.Camera(stage.GetPrimAtPath("/Camera")).GetFocalLengthAttr().Set(FOCAL)
+    UsdGeom.Camera(stage.GetPrimAtPath("/World/Camera")).GetFocalLengthAttr().Set(FOCAL)
     stage.GetRootLayer().Save()
     return out
 
@@ -85,14 +85,14 @@ def _expected_shift(moving: FrameRenderer, still: FrameRenderer) -> np.ndarray:
 
     stage = moving.shot.stage
     cache = UsdSkel.Cache()
-    cache.Populate(UsdSkel.Root(stage.GetPrimAtPath("/Head")), Usd.TraverseInstanceProxies())
-    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/Head/Skel"))
+    cache.Populate(UsdSkel.Root(stage.GetPrimAtPath("/World/Head")), Usd.TraverseInstanceProxies())
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/World/Head/Skel"))
     query = cache.GetSkelQuery(skel)
     order = [str(j) for j in query.GetJointOrder()]
     time = Usd.TimeCode(FRAME)
     xform = np.array(query.ComputeSkinningTransforms(time)[order.index("root/neck/head")])
     to_world = np.array(UsdGeom.Xformable(skel).ComputeLocalToWorldTransform(time))
-    rest = still.shot.poser.world_points("/Head/Geom/Face", FRAME)
+    rest = still.shot.poser.world_points("/World/Head/Geom/Face", FRAME)
     centre = np.append(0.5 * (rest.min(0) + rest.max(0)), 1.0)
     moved = centre @ np.linalg.inv(to_world) @ xform @ to_world
     render = moving.shot.to_render
@@ -105,10 +105,10 @@ def test_the_frame_holds_a_strong_tilt_and_the_same_face_as_the_still_head(rende
     from diviseme.motion.head_motion import rotation_angles
 
     (moving, _), (still, _) = renders[0]["moving"], renders[0]["still"]
-    anim = moving.shot.stage.GetPrimAtPath("/Head/Skel/SpeechAnim")
+    anim = moving.shot.stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")
     rotations = np.array(anim.GetAttribute("rotations").Get(FRAME))
     assert rotation_angles(rotations).sum() == pytest.approx(ROLL, abs=0.01)
-    still_anim = still.shot.stage.GetPrimAtPath("/Head/Skel/SpeechAnim")
+    still_anim = still.shot.stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")
     assert not still_anim.GetAttribute("rotations").HasAuthoredValue()
     # only the joints differ: the blendshape weights of the two shots are the same
     assert moving.shot.weights(FRAME) == still.shot.weights(FRAME)

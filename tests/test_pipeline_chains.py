@@ -42,6 +42,20 @@ def _same(folder_a: Path, folder_b: Path, names=LAYERS) -> list[str]:
     return [n for n in names if (folder_a / n).read_bytes() != (folder_b / n).read_bytes()]
 
 
+def _unmade(path: Path) -> str:
+    """The layer's text without its provenance (customLayerData)."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.OpenAsAnonymous(str(path))
+    layer.customLayerData = {}
+    return layer.ExportToString()
+
+
+def _same_animation(folder_a: Path, folder_b: Path) -> bool:
+    """The animation layers agree but for provenance (the inputs' WAVs differ in rate)."""
+    return _unmade(folder_a / "shot.anim.usda") == _unmade(folder_b / "shot.anim.usda")
+
+
 def test_when_generate_gets_a_samples_settings_as_flags_then_its_layers_are_the_committed_ones(
         tmp_path, samples_root):
     (tmp_path / "head").symlink_to(samples_root / "head", target_is_directory=True)
@@ -57,7 +71,8 @@ def test_when_generate_gets_a_samples_settings_as_flags_then_its_layers_are_the_
 
 def test_when_a_manifest_holds_the_samples_then_batch_writes_the_committed_layers(
         tmp_path, samples_root):
-    shutil.copytree(samples_root / "head", tmp_path / "head")  # the batch resolves links
+    # a link to the bundled head: the shots reference it by its search-path identifier
+    (tmp_path / "head").symlink_to(samples_root / "head", target_is_directory=True)
     samples = find_samples(samples_root)
     manifest = tmp_path / "manifest.csv"
     with open(manifest, "w", newline="") as f:
@@ -102,7 +117,8 @@ def test_when_a_row_sets_every_living_head_setting_then_it_equals_the_command_li
     assert _same(tmp_path / "batch" / "line", tmp_path / "cli" / "line") == []
     plain = tmp_path / "plain" / "line" / "shot.usda"  # the settings made a difference
     assert diviseme([*argv[:2], "-o", str(plain), *argv[4:11]]) == 0
-    assert _same(plain.parent, tmp_path / "cli" / "line") == ["shot.anim.usda"]
+    # the animation differs, and both layers' provenance records the other settings
+    assert _same(plain.parent, tmp_path / "cli" / "line") == ["shot.usda", "shot.anim.usda"]
 
 
 @pytest.mark.slow
@@ -116,8 +132,7 @@ def test_when_say_and_a_text_row_speak_one_line_then_their_animation_is_the_same
     assert report.failed == 0, report.rows
     assert diviseme(["say", "Good morning.", "--voice", "en-gb", "--seed", "3", "--head",
                      str(head), "-o", str(tmp_path / "cli" / "line" / "shot.usda"), "-q"]) == 0
-    assert _same(tmp_path / "batch" / "line", tmp_path / "cli" / "line",
-                 ("shot.anim.usda",)) == []
+    assert _same_animation(tmp_path / "batch" / "line", tmp_path / "cli" / "line")
 
 
 @pytest.mark.slow
@@ -135,7 +150,7 @@ def test_when_sync_and_an_audio_row_align_one_take_then_their_animation_is_the_s
     assert diviseme(["sync", str(lines / "thank_you.wav"), "--transcript-file",
                      str(lines / "thank_you.txt"), "--head", str(head), "-o", str(shot),
                      "-q"]) == 0
-    assert _same(tmp_path / "batch" / "line", shot.parent, ("shot.anim.usda",)) == []
+    assert _same_animation(tmp_path / "batch" / "line", shot.parent)
 
 
 def _imports(path: Path, package: str) -> set[str]:
@@ -197,7 +212,7 @@ def test_when_the_rate_is_50_over_3_then_the_speech_data_reads_it_back_exactly(t
     assert diviseme(["generate", str(line), "--fps", "50/3", "--head", str(head), "-o",
                      str(shot), "-q"]) == 0
     stage = Usd.Stage.Open(str(shot))
-    speech = read_speech(stage.GetPrimAtPath("/Head/Skel/SpeechAnim"))
+    speech = read_speech(stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim"))
     assert speech.fps_ratio == Fraction(50, 3) and speech.frame_rate == Fraction(50, 3)
     assert stage_frame_rate(stage) == Fraction(50, 3)
     assert "int2 diviseme:speech:framesPerSecondRatio = (50, 3)" in \

@@ -135,7 +135,7 @@ def test_every_option_of_a_shot_command_is_a_setting_or_says_where_its_output_go
     import importlib
 
     parser = importlib.import_module(f"diviseme.console.{command}").build_parser()
-    outputs = {"help", "debug", "quiet", "output", "layer", "wav", "save_alignment",
+    outputs = {"help", "debug", "quiet", "output", "add_to", "layer", "wav", "save_alignment",
                "list_voices", "input", "line", "recording", "text_file", "transcript",
                "transcript_file"}
     names = set(flat_fields())

@@ -44,7 +44,7 @@ def test_when_regenerated_onto_any_head_then_every_shot_composes(tmp_path, sampl
     assert diviseme(["samples", str(tmp_path), "-q"]) == 0
     for name in REQUIRED:
         stage = Usd.Stage.Open(str(tmp_path / "shots" / name / "shot.usda"))
-        anim = stage.GetPrimAtPath("/Head/Skel/SpeechAnim")
+        anim = stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")
         assert anim.GetAttribute("blendShapeWeights").GetNumTimeSamples() > 20
         assert stage.GetStartTimeCode() == 1001
 

@@ -35,7 +35,7 @@ def test_when_say_runs_then_the_shot_lists_espeaks_phonemes_and_plays_its_audio(
     expected = espeak.synthesise("Affluence, and the mute muffled the horn.", voice="en")
     assert abs(frames / rate - expected.duration) < 1e-3
     stage = Usd.Stage.Open(str(said))
-    audio = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/Audio"))
+    audio = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/World/Audio"))
     assert audio.GetFilePathAttr().Get().path == "./shot.wav"
     fps = stage.GetFramesPerSecond()
     assert stage.GetStartTimeCode() == 1001

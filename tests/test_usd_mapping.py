@@ -34,7 +34,7 @@ def _mapping(tmp_path, targets: dict, name="test") -> str:
     return str(path)
 
 
-def _anim_weights(shot, frame, skeleton="/Head/Skel"):
+def _anim_weights(shot, frame, skeleton="/World/Head/Skel"):
     """The blendshape weights UsdSkel resolves for ``skeleton`` at ``frame``."""
     stage = Usd.Stage.Open(str(shot))
     skel = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton))
@@ -159,9 +159,10 @@ def test_when_the_shared_blendshape_file_is_mapped_then_its_skinned_rig_is_drive
                                   for au in DB.au_names})
     # the first SkelRoot has no Skeleton: the one with the skinned "Mouth" mesh is chosen
     paths = write_shot(tracks, tmp_path / "shot.usda", head=source, mapping=mapping)
-    assert paths.skeleton == "/BlendShapeTests/AnimatedBlendShapeRoot/Skeleton"
+    assert paths.skeleton == "/World/BlendShapeTests/AnimatedBlendShapeRoot/Skeleton"
     stage = Usd.Stage.Open(str(paths.shot))
-    assert stage.GetDefaultPrim().GetName() == "BlendShapeTests"
+    assert stage.GetDefaultPrim().GetName() == "World"
+    assert stage.GetPrimAtPath("/World/BlendShapeTests").HasAuthoredReferences()
     weights = _anim_weights(paths.shot, 1001 + 6, paths.skeleton)
     assert set(weights) == {"open", "smile"}
     vowel = tracks.weights[6]
@@ -188,6 +189,6 @@ def test_when_a_z_up_blender_export_is_mapped_then_the_shot_keeps_its_units(tmp_
     stage = Usd.Stage.Open(str(paths.shot))
     assert UsdGeom.GetStageUpAxis(stage) == "Z"
     assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
-    assert paths.skeleton.startswith("/root/Cube")
+    assert paths.skeleton.startswith("/World/root/Cube")
     key = _anim_weights(paths.shot, 1006, paths.skeleton)["Key_1"]
     assert key == pytest.approx(min(1.0, float(np.sum(tracks.weights[5]))), abs=1e-5)

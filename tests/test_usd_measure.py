@@ -88,7 +88,7 @@ def test_the_measure_agrees_with_usdskel_bake_skinning(tmp_path):
     stage = Usd.Stage.Open(str(shot))
     stage.SetEditTarget(stage.GetSessionLayer())  # bake into memory, never into the files
     assert UsdSkel.BakeSkinning(stage.Traverse(), Gf.Interval(1001, measured.end_frame))
-    points = stage.GetPrimAtPath("/Head/Geom/Face").GetAttribute("points")
+    points = stage.GetPrimAtPath("/World/Head/Geom/Face").GetAttribute("points")
     for f in measured.frames[::3]:
         p = np.array(points.Get(f.frame), dtype=np.float64)
         aperture = np.linalg.norm(p[LANDMARKS["upperLipCenter"]] - p[LANDMARKS["lowerLipCenter"]])

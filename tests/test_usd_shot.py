@@ -44,9 +44,9 @@ def _wav(path, seconds=1.0):
 def _posed_weights(stage_path, frame):
     stage = Usd.Stage.Open(str(stage_path))
     cache = UsdSkel.Cache()
-    root = UsdSkel.Root(stage.GetPrimAtPath("/Head"))
+    root = UsdSkel.Root(stage.GetPrimAtPath("/World/Head"))
     cache.Populate(root, Usd.PrimDefaultPredicate)
-    skel = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Head/Skel")))
+    skel = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/World/Head/Skel")))
     anim = skel.GetAnimQuery()
     return list(anim.GetBlendShapeOrder()), np.array(anim.ComputeBlendShapeWeights(frame))
 
@@ -65,7 +65,7 @@ def test_when_a_shot_is_written_then_stage_metadata_gives_timing_and_units(tmp_p
     stage = Usd.Stage.Open(str(paths.shot))
     assert stage.GetTimeCodesPerSecond() == 24 and stage.GetFramesPerSecond() == 24
     assert stage.GetStartTimeCode() == 1001 and stage.GetEndTimeCode() == tracks.end_frame
-    assert stage.GetDefaultPrim().GetPath() == Sdf.Path("/Head")
+    assert stage.GetDefaultPrim().GetPath() == Sdf.Path("/World")
     layer = stage.GetRootLayer()
     assert layer.pseudoRoot.GetInfo("upAxis") == "Y"
     assert layer.pseudoRoot.GetInfo("metersPerUnit") == pytest.approx(0.01)
@@ -75,8 +75,10 @@ def test_when_a_shot_is_written_then_every_asset_path_is_relative(tmp_path, head
     audio = _wav(tmp_path / "assets" / "line.wav")
     paths = write_shot(tracks, tmp_path / "shots" / "a" / "shot.usda", head=head, audio=audio)
     layer = Sdf.Layer.FindOrOpen(str(paths.shot))
-    assert list(layer.subLayerPaths) == ["./shot.anim.usda", "../../assets/head.usda"]
-    audio_path = layer.GetAttributeAtPath("/Audio.filePath").default.path
+    assert list(layer.subLayerPaths) == ["./shot.anim.usda"]
+    refs = layer.GetPrimAtPath("/World/Head").referenceList.prependedItems
+    assert [r.assetPath for r in refs] == ["../../assets/head.usda"]
+    audio_path = layer.GetAttributeAtPath("/World/Audio.filePath").default.path
     assert audio_path == "../../assets/line.wav"
     text = paths.shot.read_text() + paths.anim.read_text()
     assert str(tmp_path) not in text
@@ -89,9 +91,9 @@ def test_when_the_shot_folder_moves_then_it_still_composes(tmp_path, head, track
     shutil.move(str(tmp_path), str(moved))
     try:
         stage = Usd.Stage.Open(str(moved / "shots" / "a" / "shot.usda"))
-        assert stage.GetPrimAtPath("/Head/Geom/Face").IsDefined()  # from the head
-        assert stage.GetPrimAtPath("/Head/Skel/SpeechAnim").IsDefined()  # from the animation
-        resolved = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/Audio")).GetFilePathAttr().Get()
+        assert stage.GetPrimAtPath("/World/Head/Geom/Face").IsDefined()  # from the head
+        assert stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim").IsDefined()  # from the animation
+        resolved = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/World/Audio")).GetFilePathAttr().Get()
         assert resolved.resolvedPath == str(moved / "assets" / "line.wav")
     finally:
         shutil.rmtree(moved, ignore_errors=True)
@@ -101,22 +103,22 @@ def test_when_audio_is_given_then_it_starts_on_the_first_frame(tmp_path, head, t
     audio = _wav(tmp_path / "line.wav")
     paths = write_shot(tracks, tmp_path / "shot.usda", head=head, audio=audio)
     stage = Usd.Stage.Open(str(paths.shot))
-    prim = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/Audio"))
+    prim = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/World/Audio"))
     assert prim.GetStartTimeAttr().Get() == Sdf.TimeCode(1001)
     assert prim.GetAuralModeAttr().Get() == "nonSpatial"
     assert prim.GetFilePathAttr().Get().path == "./line.wav"
-    assert read_speech(stage.GetPrimAtPath("/Head/Skel/SpeechAnim")).audio == "/Audio"
+    assert read_speech(stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")).audio == "/World/Audio"
 
 
 def test_when_no_audio_then_no_audio_prim(tmp_path, head, tracks):
     stage = Usd.Stage.Open(str(write_shot(tracks, tmp_path / "shot.usda", head=head).shot))
-    assert not stage.GetPrimAtPath("/Audio")
-    assert read_speech(stage.GetPrimAtPath("/Head/Skel/SpeechAnim")).audio is None
+    assert not stage.GetPrimAtPath("/World/Audio")
+    assert read_speech(stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim")).audio is None
 
 
 def test_when_a_camera_is_added_then_it_frames_the_face_in_three_quarter(tmp_path, head, tracks):
     stage = Usd.Stage.Open(str(write_shot(tracks, tmp_path / "shot.usda", head=head).shot))
-    camera = stage.GetPrimAtPath("/Camera")
+    camera = stage.GetPrimAtPath("/World/Camera")
     assert camera.GetTypeName() == "Camera"
     matrix = camera.GetAttribute("xformOp:transform").Get()
     assert matrix[3][2] > 12  # in front of the face (+Z), beyond its nose
@@ -138,9 +140,9 @@ def test_when_the_head_has_no_landmarks_then_the_camera_frames_it_whole_from_the
         tmp_path, tracks):
     head = au_head(tmp_path / "head.usda", landmarks=False)
     stage = Usd.Stage.Open(str(write_shot(tracks, tmp_path / "shot.usda", head=head).shot))
-    matrix = stage.GetPrimAtPath("/Camera").GetAttribute("xformOp:transform").Get()
+    matrix = stage.GetPrimAtPath("/World/Camera").GetAttribute("xformOp:transform").Get()
     assert tuple(matrix[2])[:3] == pytest.approx((0, 0, 1))  # looking back along -Z
-    assert stage.GetPrimAtPath("/Camera").GetAttribute("focalLength").Get() == 50.0
+    assert stage.GetPrimAtPath("/World/Camera").GetAttribute("focalLength").Get() == 50.0
 
 
 def test_when_layer_is_named_then_it_is_written_there_and_referenced_relatively(tmp_path, head,

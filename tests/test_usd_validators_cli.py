@@ -67,12 +67,15 @@ def test_when_a_stage_cannot_be_opened_then_one_line_and_the_others_are_still_ch
 
 
 def test_env_prints_the_export_line_and_json(capsys):
+    from diviseme.usd.placement import sample_head_folder
     from diviseme.usd.registration import schema_dir
 
     assert main(["env"]) == 0
-    line = capsys.readouterr().out.strip()
-    assert line == (f"export PXR_PLUGINPATH_NAME={schema_dir()}"
-                    "${PXR_PLUGINPATH_NAME:+:$PXR_PLUGINPATH_NAME}")
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines == [f"export PXR_PLUGINPATH_NAME={schema_dir()}"
+                     "${PXR_PLUGINPATH_NAME:+:$PXR_PLUGINPATH_NAME}",
+                     f"export PXR_AR_DEFAULT_SEARCH_PATH={sample_head_folder()}"
+                     "${PXR_AR_DEFAULT_SEARCH_PATH:+:$PXR_AR_DEFAULT_SEARCH_PATH}"]
     assert main(["env", "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["schema_dir"] == str(schema_dir()) and info["registered"] is True

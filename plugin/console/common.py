@@ -64,8 +64,16 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
 
 def add_writer_options(p: argparse.ArgumentParser, *, output_required: bool = False) -> None:
     """Options of the shot writer shared by generate, say and sync."""
-    p.add_argument("-o", "--output", metavar="SHOT", required=output_required,
-                   help="the shot stage to write (.usda, .usdc or .usd)")
+    target = p.add_mutually_exclusive_group(required=output_required)
+    target.add_argument("-o", "--output", metavar="SHOT",
+                        help="the shot stage to write (.usda, .usdc or .usd)")
+    target.add_argument("--add-to", metavar="SHOT", default=None,
+                        help="add this character to an existing shot stage (two characters "
+                             "in one shot; give each its own --prim-path)")
+    p.add_argument("--prim-path", default=None, metavar="PATH",
+                   help="where the head is placed in the shot (default /World/<head's name>)")
+    p.add_argument("--copy-head", action="store_true",
+                   help="copy the head's folder beside the shot and reference the copy")
     p.add_argument("--head", default=None, metavar="HEAD.usda",
                    help="UsdSkel head asset (default: the bundled sample head)")
     p.add_argument("--layer", default=None, metavar="ANIM",
@@ -76,6 +84,12 @@ def add_writer_options(p: argparse.ArgumentParser, *, output_required: bool = Fa
                    help="the head's SkelRoot prim when it has several (default: the first that fits)")
     p.add_argument("--no-camera", action="store_true", help="do not add the /Camera framing the face")
     p.add_argument("-q", "--quiet", action="store_true", help="no status lines on stderr")
+
+
+def shot_target(args) -> tuple[str | None, bool]:
+    """The shot stage a writer writes (-o, or --add-to's) and whether it adds to it."""
+    add_to = getattr(args, "add_to", None)
+    return (add_to, True) if add_to else (args.output, False)
 
 
 def read_text_arg(text: str | None, text_file: str | None, what: str = "text") -> tuple[str, str]:

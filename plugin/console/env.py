@@ -1,13 +1,14 @@
-"""Print the shell line that lets usdview and other USD hosts load the diviseme schema.
+"""Print the shell lines that let usdview and other USD hosts load diviseme's shots.
 
 USD hosts that do not import diviseme (usdview, usdrecord, a DCC's USD plug-in) find the
-codeless diviseme schema through the PXR_PLUGINPATH_NAME environment variable. This
-prints the line to export it, keeping whatever the variable already holds:
+codeless diviseme schema through the PXR_PLUGINPATH_NAME environment variable, and the
+bundled head (@diviseme_sample_head.usda@ in a shot) through PXR_AR_DEFAULT_SEARCH_PATH.
+This prints the lines to export them, keeping whatever the variables already hold:
 
     eval "$(diviseme env)"
     usdview shot.usda
 
-With --json it prints an object instead: the folder, the variable's new value, and
+With --json it prints an object instead: the folders, the variables' new values, and
 whether this process has the schema registered.
 """
 
@@ -29,17 +30,19 @@ def plugin_path_value(folder: str, current: str | None) -> str:
     return os.pathsep.join(parts)
 
 
-def export_line(folder: str) -> str:
-    """``export PXR_PLUGINPATH_NAME=<folder>`` keeping an existing value (POSIX shells)."""
-    return (f"export {VARIABLE}={shlex.quote(folder)}"
-            f"${{{VARIABLE}:+{os.pathsep}${VARIABLE}}}")
+def export_line(folder: str, variable: str = VARIABLE) -> str:
+    """``export VARIABLE=<folder>`` keeping an existing value after it (POSIX shells)."""
+    return (f"export {variable}={shlex.quote(folder)}"
+            f"${{{variable}:+{os.pathsep}${variable}}}")
 
 
 def _body(args) -> int:
     from .. import __version__
+    from ..usd.placement import SEARCH_VARIABLE, sample_head_folder
     from ..usd.registration import is_available, schema_dir
 
     folder = str(schema_dir())
+    heads = sample_head_folder()
     if args.json:
         try:
             from pxr import Usd
@@ -55,9 +58,14 @@ def _body(args) -> int:
             "registered": is_available(),
             "usd_version": usd_version,
             "diviseme_version": __version__,
+            "search_variable": SEARCH_VARIABLE,
+            "head_dir": str(heads) if heads else None,
+            "search_export": export_line(str(heads), SEARCH_VARIABLE) if heads else None,
         }, indent=2))
     else:
         print(export_line(folder))
+        if heads is not None:
+            print(export_line(str(heads), SEARCH_VARIABLE))
     return 0
 
 

@@ -3,9 +3,11 @@
 Reads INPUT (any format `diviseme tracks` reads), runs the generator, and writes two
 layers: the animation layer (beside the shot as SHOT.anim.usda, or --layer) holding only
 an over of the head's Skeleton with skel:animationSource and a new SkelAnimation of
-blendshape weights, one time sample a frame; and the shot stage (-o) that sublayers the
-animation and the head by relative paths, sets the frame rate and range, and adds the
-audio (--audio) and a camera. `usdview SHOT.usda` plays it.
+blendshape weights, one time sample a frame; and the shot stage (-o) whose defaultPrim
+/World holds the head, referenced at --prim-path (default /World/<head's name>), with the
+animation sublayered over it, the frame rate and range, the audio (--audio) and a camera.
+--add-to SHOT adds another character to a shot made before. `usdview SHOT.usda` plays it
+(after `eval "$(diviseme env)"` for the bundled head).
 
 Without --head the bundled sample head is used. A head whose blendshapes are named
 otherwise is bound through --mapping (a diviseme.Mapping JSON file, or a bundled name
@@ -25,6 +27,7 @@ examples:
   diviseme generate take3.TextGrid --head char.usda --mapping arkit --audio take3.wav -o take3.usda
   diviseme generate hello.pho --method cohen-massaro --fps 23.976 -o hello.usdc
   diviseme generate line.lab --head char.usda --layer anim/line.usdc -o shot.usda
+  diviseme generate bob.json --add-to shot.usda --prim-path /World/chars/bob
 """
 
 
@@ -45,7 +48,9 @@ def build_parser():
 def _body(args) -> int:
     from ..pipeline import make_shot
 
-    made = make_shot(common.settings_for_input(args), args.output, layer=args.layer, log=common.logger(args))
+    output, add_to = common.shot_target(args)
+    made = make_shot(common.settings_for_input(args), output, layer=args.layer,
+                     log=common.logger(args), add_to=add_to)
     paths = made.paths
     common.info(args, f"head: {paths.head} (AUs bound by {paths.mapping}, skeleton {paths.skeleton})")
     common.info(args, f"wrote {paths.anim} and {paths.shot}: frames {paths.start_frame}-"

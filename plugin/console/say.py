@@ -62,13 +62,14 @@ def _body(args) -> int:
         return _list_voices()
     from ..pipeline import Source, make_shot
 
-    if not args.output:
-        raise UsageError("-o SHOT is required")
+    output, add_to = common.shot_target(args)
+    if not output:
+        raise UsageError("-o SHOT (or --add-to SHOT) is required")
     text, where = common.read_text_arg(args.line, args.text_file)
     source = Source("text", where if args.text_file else None, text, unknown=args.unknown,
                     voice=args.voice, rate=args.rate, audio_rate=args.audio_rate, bits=args.bits)
     settings = settings_from_args(args, source)
-    made = make_shot(settings, Path(args.output), layer=args.layer, wav=args.wav,
+    made = make_shot(settings, Path(output), layer=args.layer, add_to=add_to, wav=args.wav,
                      log=common.logger(args))
     paths, u = made.paths, made.spoken.utterance
     common.info(args, f"spoke {len(u.words)} words, {sum(p.symbol != '_' for p in u.phones)} "

@@ -47,13 +47,14 @@ def build_parser():
 def _body(args) -> int:
     from ..pipeline import Source, make_shot
 
-    if not args.output:
-        raise UsageError("-o SHOT is required")
+    output, add_to = common.shot_target(args)
+    if not output:
+        raise UsageError("-o SHOT (or --add-to SHOT) is required")
     transcript, _ = common.read_text_arg(args.transcript, args.transcript_file, "transcript")
     source = Source("audio", args.recording, transcript, unknown=args.unknown,
                     min_confidence=args.min_confidence)
     settings = settings_from_args(args, source)
-    made = make_shot(settings, Path(args.output), layer=args.layer,
+    made = make_shot(settings, Path(output), layer=args.layer, add_to=add_to,
                      alignment_file=args.save_alignment, log=common.logger(args))
     paths, result = made.paths, made.spoken.alignment
     if made.alignment_file is not None:

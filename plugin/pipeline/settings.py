@@ -84,6 +84,8 @@ class ShotSettings:
     head: str | None = None  # None: the bundled sample head
     mapping: str | None = None  # JSON mapping file or a bundled name (arkit)
     skel_root: str | None = None  # the head's SkelRoot prim path when it has several
+    prim_path: str | None = None  # where the head is placed; None: /World/<head's name>
+    copy_head: bool = False  # copy the head's folder beside the shot and reference the copy
     camera: bool = True
     audio: str | None = None  # sound file the shot plays; default: the source's own
     text: str = ""  # text stored with the speech; default: the source's own

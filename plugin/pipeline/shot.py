@@ -141,8 +141,9 @@ def _wav_rate(value: str, native: int) -> int:
 def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
               layer: str | os.PathLike | None = None, wav: str | os.PathLike | None = None,
               alignment_file: str | os.PathLike | None = None,
-              log: Log | None = None, where: str | None = None) -> ShotResult:
-    """Write the shot stage ``output`` and its animation layer (and WAV, TextGrid) from ``settings``.
+              log: Log | None = None, where: str | None = None,
+              add_to: bool = False) -> ShotResult:
+    """Write the shot stage ``output`` (``add_to``: add a character to that existing shot) and its animation layer (and WAV, TextGrid) from ``settings``.
 
     ``layer`` defaults to OUTPUT.anim.<ext>; a text source's WAV to OUTPUT.wav beside the
     shot; ``alignment_file`` saves an audio source's alignment as a TextGrid. Every file is
@@ -153,7 +154,11 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
 
     shot = Path(output)
     s = settings.source
-    wav_path = (Path(wav) if wav else shot.with_suffix(".wav")) if s.kind == "text" else None
+    default_wav = shot.with_suffix(".wav")
+    if add_to:  # the first character's WAV stays: this one's is named after its prim
+        name = (settings.prim_path or "").rstrip("/").rsplit("/", 1)[-1] or "added"
+        default_wav = shot.with_name(f"{shot.stem}.{name}.wav")
+    wav_path = (Path(wav) if wav else default_wav) if s.kind == "text" else None
     grid = Path(alignment_file) if alignment_file else None
     _check_outputs(settings, wav_path, grid)
     spoken = read_source(settings, log, where)
@@ -170,7 +175,9 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
     def write(audio_file):
         return write_shot(tracks, shot, head=settings.head, layer=layer, audio=audio_file,
                           text=text, mapping=settings.mapping, camera=settings.camera,
-                          skel_root=settings.skel_root)
+                          skel_root=settings.skel_root, prim_path=settings.prim_path,
+                          copy=settings.copy_head, add_to=add_to,
+                          provenance=provenance(settings, audio_file))
 
     rate = None
     if wav_path is not None:
@@ -190,6 +197,36 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
     else:
         paths = write(audio)
     return ShotResult(paths, tracks, spoken, wav_path, rate, grid)
+
+
+def provenance(settings: ShotSettings, audio: str | os.PathLike | None = None) -> dict:
+    """What made a shot, for its layers' customLayerData: version, settings, input hashes.
+
+    The settings are their JSON text (only what differs from the defaults). Input files
+    are named by file name with their sha256: the hash says which file it was, and a shot
+    made from the same inputs in another folder or on another machine is byte-identical
+    (no machine's paths in the layers).
+    """
+    import json
+
+    from .. import __version__
+    from ..usd.placement import file_hash
+
+    def named(path):
+        return Path(path).name if path and Path(path).is_file() else path
+
+    doc = settings.to_dict(defaults=False)
+    for key in ("head", "database", "mapping", "audio"):
+        if key in doc:
+            doc[key] = named(doc[key])
+    if "path" in doc.get("source", {}):
+        doc["source"]["path"] = named(doc["source"]["path"])
+    files = {"source": settings.source.path, "audio": audio, "head": settings.head,
+             "database": settings.database, "mapping": settings.mapping}
+    inputs = {role: {"path": named(path), "hash": file_hash(path)}
+              for role, path in files.items() if path and Path(path).is_file()}
+    return {"version": __version__, "settings": json.dumps(doc, sort_keys=True),
+            "inputs": inputs}
 
 
 def frame_range(settings: ShotSettings, log: Log | None = None,

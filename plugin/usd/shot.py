@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,10 +19,11 @@ from .anim_layer import LAYER_SUFFIXES, build_anim_layer, set_timing
 from .binding import bind_head, used_action_units
 from .mapping import Mapping
 from .open_stage import open_stage
+from .placement import WORLD, author_character, character_path, copy_head, head_asset
 from .schema import LANDMARK_INDICES, LANDMARK_NAMES
 
-AUDIO_PRIM = "/Audio"
-CAMERA_PRIM = "/Camera"
+AUDIO_PRIM = "/World/Audio"
+CAMERA_PRIM = "/World/Camera"
 AUDIO_SUFFIXES = (".wav", ".mp3", ".ogg", ".flac", ".aiff", ".aif")
 HEAD_ENV = "DIVISEME_HEAD"
 
@@ -40,6 +42,7 @@ class ShotPaths:
     skeleton: str
     start_frame: int
     end_frame: int
+    character: str = ""  # the prim the head is placed at, /World/<name>
 
 
 def default_head() -> Path:
@@ -182,7 +185,8 @@ def _camera_frame(stage: Usd.Stage, skel_root: str, up_axis: str):
 
 def _author_camera(layer: Sdf.Layer, frame: tuple[Gf.Matrix4d, float, float]) -> None:
     matrix, distance, focal = frame
-    cam = Sdf.PrimSpec(layer, CAMERA_PRIM.strip("/"), Sdf.SpecifierDef, "Camera")
+    cam = Sdf.CreatePrimInLayer(layer, CAMERA_PRIM)
+    cam.specifier, cam.typeName = Sdf.SpecifierDef, "Camera"
     values = [
         ("xformOp:transform", Sdf.ValueTypeNames.Matrix4d, matrix, False),
         ("xformOpOrder", Sdf.ValueTypeNames.TokenArray, ["xformOp:transform"], True),
@@ -198,8 +202,10 @@ def _author_camera(layer: Sdf.Layer, frame: tuple[Gf.Matrix4d, float, float]) ->
         spec.default = value
 
 
-def _author_audio(layer: Sdf.Layer, asset: str, start_frame: int) -> None:
-    audio = Sdf.PrimSpec(layer, AUDIO_PRIM.strip("/"), Sdf.SpecifierDef, "SpatialAudio")
+def _author_audio(layer: Sdf.Layer, asset: str, start_frame: int,
+                  prim: str = AUDIO_PRIM) -> None:
+    audio = Sdf.CreatePrimInLayer(layer, prim)
+    audio.specifier, audio.typeName = Sdf.SpecifierDef, "SpatialAudio"
     values = [
         ("filePath", Sdf.ValueTypeNames.Asset, Sdf.AssetPath(asset)),
         ("auralMode", Sdf.ValueTypeNames.Token, "nonSpatial"),
@@ -230,38 +236,86 @@ def _write_pair(pairs) -> None:
         raise StageError(f"cannot write: {exc.strerror or exc}", str(target)) from None
 
 
+def _characters(layer: Sdf.Layer) -> list[Sdf.Path]:
+    """The prims of a shot layer that reference a head (its characters)."""
+    found = []
+
+    def visit(path):
+        spec = layer.GetPrimAtPath(path) if path.IsPrimPath() else None
+        if spec is not None and spec.referenceList.GetAddedOrExplicitItems():
+            found.append(path)
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return found
+
+
+def _existing_shot(shot: Path, tracks: Tracks) -> tuple[Sdf.Layer, list[Sdf.Path]]:
+    """A copy of the shot at ``shot`` to add a character to, and the characters it has."""
+    found = Sdf.Layer.FindOrOpen(str(shot)) if shot.is_file() else None
+    if found is None:
+        raise StageError("--add-to needs an existing shot stage made by diviseme", str(shot))
+    if found.defaultPrim != WORLD.name:
+        raise StageError(f"its defaultPrim is {found.defaultPrim!r}, not {WORLD.name!r}: make it "
+                         "again with this diviseme before adding a character", str(shot))
+    if abs(found.timeCodesPerSecond - float(tracks.fps)) > 1e-9:
+        raise StageError(f"the shot runs at {found.timeCodesPerSecond:g} fps and the new "
+                         f"character at {float(tracks.fps):g}; give --fps "
+                         f"{found.timeCodesPerSecond:g}", str(shot))
+    layer = Sdf.Layer.CreateAnonymous("shot.usda")
+    layer.TransferContent(found)
+    return layer, _characters(layer)
+
+
 def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.PathLike | None = None,
                layer: str | os.PathLike | None = None, audio: str | os.PathLike | None = None,
                text: str = "", mapping: Mapping | str | os.PathLike | None = None,
-               camera: bool = True, skel_root: str | None = None) -> ShotPaths:
-    """Write the animation layer and the shot stage that composes it over ``head``.
+               camera: bool = True, skel_root: str | None = None, prim_path: str | None = None,
+               copy: bool = False, add_to: bool = False,
+               provenance: dict | None = None) -> ShotPaths:
+    """Write the animation layer and the shot stage that places the head at ``prim_path``.
 
-    Both files are built in memory first and renamed into place together, so a failure
-    (a head missing AUs, a bad mapping, an unwritable folder) leaves neither behind.
+    The shot's defaultPrim is /World; the head is referenced at ``prim_path`` (default
+    /World/<head's prim name>), its animation layer's overs sit under it, the camera and
+    audio under /World. ``add_to`` adds the character to the existing shot ``out_path``
+    (its animation layer then defaults to SHOT.<name>.anim.<ext>); ``copy`` copies the
+    head's folder beside the shot. Both files are built in memory first and renamed into
+    place together, so a failure leaves neither behind.
     """
     shot = Path(out_path)
+    head_path = Path(head) if head is not None else default_head()
+    if add_to:
+        shot_layer, taken = _existing_shot(shot, tracks)
+    else:
+        shot_layer, taken = Sdf.Layer.CreateAnonymous("shot.usda"), []
+    head_stage = open_stage(head_path)
+    head_prim_name = _head_root_name(head_stage, skel_root)
+    character = character_path(prim_path, head_prim_name, taken)
+    if add_to and layer is None:
+        layer = shot.with_name(f"{shot.stem}.{character.name}.anim{shot.suffix}")
     anim = Path(layer) if layer is not None else anim_path_for(shot)
     for path in (shot, anim):
         if path.suffix.lower() not in LAYER_SUFFIXES:
             raise StageError(f"a USD layer must end in {', '.join(LAYER_SUFFIXES)}", str(path))
     if os.path.abspath(shot) == os.path.abspath(anim):
         raise StageError("the shot and its animation layer would be the same file", str(shot))
-    head_path = Path(head) if head is not None else default_head()
+    if add_to and anim.exists():
+        raise StageError("another character's animation layer is already here; give --layer",
+                         str(anim))
     db = default_database()
     # the database's AUs, also when the living head adds its own after them (diviseme.motion):
     # a head without blink or brow shapes still speaks
     speech = list(tracks.au_names[:len(db.au_names)]) == db.au_names
     required = used_action_units(db) if speech else list(tracks.au_names)
-    # one composed head serves the binding, the rest pose and the camera
-    head_stage = open_stage(head_path)
     binding, shape_map = bind_head(head_path, list(tracks.au_names), required, mapping, skel_root,
                                    stage=head_stage)
+    head_top = binding.skel_root.GetPrefixes()[0]
     audio_path = Path(audio) if audio is not None else None
     if audio_path is not None:
         if not audio_path.is_file():
             raise StageError("no such audio file", str(audio_path))
         if audio_path.suffix.lower() not in AUDIO_SUFFIXES:
             raise StageError(f"audio must be one of {', '.join(AUDIO_SUFFIXES)}", str(audio_path))
+    audio_prim = AUDIO_PRIM if not taken else f"{AUDIO_PRIM}_{character.name}"
 
     joint_rest = None
     if getattr(tracks, "joints", None) is not None:  # head motion: needs the rest pose
@@ -269,38 +323,75 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
 
         joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
     anim_layer = build_anim_layer(
-        tracks, skeleton=str(binding.skeleton), shape_names=list(shape_map.shape_names),
+        tracks, skeleton=str(binding.skeleton.ReplacePrefix(head_top, character)),
+        shape_names=list(shape_map.shape_names),
         weights=shape_map.apply(tracks.weights), text=text or None,
-        audio_prim=AUDIO_PRIM if audio_path is not None else None,
+        audio_prim=audio_prim if audio_path is not None else None,
         add_binding_api=not binding.skeleton_has_binding_api, joint_rest=joint_rest)
     with Sdf.ChangeBlock():
         # The animation layer is opened on its own too (usdview, validators): give it the
         # head's units so it is a well-formed stage by itself.
         anim_layer.pseudoRoot.SetInfo("upAxis", binding.up_axis)
         anim_layer.pseudoRoot.SetInfo("metersPerUnit", binding.meters_per_unit)
+        if provenance:
+            anim_layer.customLayerData = {"diviseme": provenance}
 
-    shot_layer = Sdf.Layer.CreateAnonymous("shot.usda")
     with Sdf.ChangeBlock():
-        set_timing(shot_layer, tracks)
-        shot_layer.defaultPrim = binding.default_prim
-        # stage metadata is read from the root layer only: repeat the head's units here
-        shot_layer.pseudoRoot.SetInfo("upAxis", binding.up_axis)
-        shot_layer.pseudoRoot.SetInfo("metersPerUnit", binding.meters_per_unit)
+        if taken:  # a second character widens the frame range to cover both
+            start = min(shot_layer.startTimeCode, float(tracks.start_frame))
+            end = max(shot_layer.endTimeCode, float(tracks.end_frame))
+            set_timing(shot_layer, tracks)
+            shot_layer.startTimeCode, shot_layer.endTimeCode = start, end
+        else:
+            set_timing(shot_layer, tracks)
+            shot_layer.defaultPrim = WORLD.name
+            # stage metadata is read from the root layer only: repeat the head's units here
+            shot_layer.pseudoRoot.SetInfo("upAxis", binding.up_axis)
+            shot_layer.pseudoRoot.SetInfo("metersPerUnit", binding.meters_per_unit)
         shot_layer.subLayerPaths.append(relative_asset(anim, shot.parent))
-        shot_layer.subLayerPaths.append(relative_asset(head_path, shot.parent))
-        if audio_path is not None:
-            _author_audio(shot_layer, relative_asset(audio_path, shot.parent), tracks.start_frame)
-    if camera:
-        frame = _camera_frame(head_stage, str(binding.skel_root), binding.up_axis)
-        if frame is not None:
-            with Sdf.ChangeBlock():
-                _author_camera(shot_layer, frame)
-
-    _write_pair(((anim_layer, anim), (shot_layer, shot)))
+        if provenance:  # what made each character, by its prim path
+            data = dict(shot_layer.customLayerData)
+            made = dict(data.get("diviseme", {}))
+            made[str(character)] = provenance
+            data["diviseme"] = made
+            shot_layer.customLayerData = data
+    copied = None
+    if copy:
+        copied = copy_head(head_path, shot.parent if not taken else
+                           shot.parent / f"{character.name}")
+    try:
+        with Sdf.ChangeBlock():
+            author_character(shot_layer, character,
+                             head_asset(copied or head_path, shot.parent), head_top)
+            if audio_path is not None:
+                _author_audio(shot_layer, relative_asset(audio_path, shot.parent),
+                              tracks.start_frame, audio_prim)
+        if camera and not shot_layer.GetPrimAtPath(CAMERA_PRIM):
+            frame = _camera_frame(head_stage, str(binding.skel_root), binding.up_axis)
+            if frame is not None:
+                with Sdf.ChangeBlock():
+                    _author_camera(shot_layer, frame)
+        _write_pair(((anim_layer, anim), (shot_layer, shot)))
+    except BaseException:
+        if copied is not None:
+            shutil.rmtree(copied.parent, ignore_errors=True)
+        raise
     for target in (anim, shot):
         cached = Sdf.Layer.Find(str(target))
         if cached is not None:
             cached.Reload(True)
-    return ShotPaths(shot, anim, head_path, audio_path, shape_map.source, str(binding.skeleton),
-                     tracks.start_frame, tracks.end_frame)
+    return ShotPaths(shot, anim, head_path, audio_path, shape_map.source,
+                     str(binding.skeleton.ReplacePrefix(head_top, character)),
+                     tracks.start_frame, tracks.end_frame, str(character))
 
+
+def _head_root_name(stage: Usd.Stage, skel_root: str | None) -> str:
+    """The name the character gets by default: the head's top prim (its defaultPrim)."""
+    if skel_root and Sdf.Path.IsValidPathString(skel_root):
+        return Sdf.Path(skel_root).GetPrefixes()[0].name if Sdf.Path(skel_root).IsAbsolutePath() \
+            else "Head"
+    default = stage.GetDefaultPrim()
+    if default:
+        return default.GetName()
+    first = next(iter(stage.GetPseudoRoot().GetChildren()), None)
+    return first.GetName() if first else "Head"
