@@ -21,6 +21,7 @@ COMMANDS = {
     "preview": "preview",
     "say": "say",
     "sync": "sync",
+    "retime": "retime",
     "batch": "batch",
     "farm": "farm",
     "samples": "samples",

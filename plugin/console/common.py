@@ -72,6 +72,9 @@ def add_writer_options(p: argparse.ArgumentParser, *, output_required: bool = Fa
                              "in one shot; give each its own --prim-path)")
     p.add_argument("--prim-path", default=None, metavar="PATH",
                    help="where the head is placed in the shot (default /World/<head's name>)")
+    p.add_argument("--keys", choices=["frames", "landmarks"], default="frames",
+                   help="blendShapeWeights: one sample a frame (default), or keys at the "
+                        "landmark times that an animator can edit and re-time")
     p.add_argument("--copy-head", action="store_true",
                    help="copy the head's folder beside the shot and reference the copy")
     p.add_argument("--head", default=None, metavar="HEAD.usda",

@@ -86,6 +86,7 @@ class ShotSettings:
     skel_root: str | None = None  # the head's SkelRoot prim path when it has several
     prim_path: str | None = None  # where the head is placed; None: /World/<head's name>
     copy_head: bool = False  # copy the head's folder beside the shot and reference the copy
+    keys: str = "frames"  # blendShapeWeights a sample a frame, or keys at the landmark times
     camera: bool = True
     audio: str | None = None  # sound file the shot plays; default: the source's own
     text: str = ""  # text stored with the speech; default: the source's own
@@ -100,6 +101,7 @@ class ShotSettings:
         s, h = self.source, self.living_head
         _choice("source.kind", s.kind, SOURCE_KINDS)
         _choice("method", self.method, METHODS)
+        _choice("keys", self.keys, ("frames", "landmarks"))
         _choice("source.unknown", s.unknown, UNKNOWN)
         if s.kind in ("phonemes", "audio") and not s.path:
             raise InputError(f"a {s.kind} source needs a path (the "

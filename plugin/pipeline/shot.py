@@ -176,7 +176,7 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
         return write_shot(tracks, shot, head=settings.head, layer=layer, audio=audio_file,
                           text=text, mapping=settings.mapping, camera=settings.camera,
                           skel_root=settings.skel_root, prim_path=settings.prim_path,
-                          copy=settings.copy_head, add_to=add_to,
+                          copy=settings.copy_head, add_to=add_to, keys=settings.keys,
                           provenance=provenance(settings, audio_file))
 
     rate = None

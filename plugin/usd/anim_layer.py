@@ -14,9 +14,11 @@ from ..tracks import Tracks
 from .schema import apply_speech_spec
 
 ANIM_NAME = "SpeechAnim"
+#: customData key path on blendShapeWeights: "landmarks" when its samples are keys, not frames
+KEYS_DATA = "diviseme:keys"
 LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
 
-__all__ = ["ANIM_NAME", "build_anim_layer", "write_anim_layer", "save_layer", "set_timing"]
+__all__ = ["ANIM_NAME", "KEYS_DATA", "build_anim_layer", "write_anim_layer", "save_layer", "set_timing"]
 
 
 def set_timing(layer: Sdf.Layer, tracks: Tracks) -> None:
@@ -47,6 +49,7 @@ def build_anim_layer(
     add_binding_api: bool = False,
     anim_name: str = ANIM_NAME,
     joint_rest=None,
+    keys: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Sdf.Layer:
     """An anonymous layer holding only overs down to ``skeleton`` and a new SkelAnimation.
 
@@ -56,6 +59,8 @@ def build_anim_layer(
     SkelBindingAPI that property belongs to). One sample a frame, time code = frame.
     With ``tracks.joints`` (head motion) and the skeleton's rest pose ``joint_rest``
     (diviseme.usd.joints.skeleton_rest) the joints' rotations are written too.
+    ``keys`` (time codes, rows; diviseme.usd.keys.landmark_keys) replaces the frame
+    samples of the weights with keys at those time codes.
     """
     names = list(tracks.au_names if shape_names is None else shape_names)
     if weights is None:  # rounded to 1e-6 so float noise (1e-15) does not reach the file
@@ -88,13 +93,24 @@ def build_anim_layer(
         attr_path = weight_spec.path
         frames = tracks.frames.astype(np.float64).tolist()
         # one Sdf call a frame (all shapes at once): no Usd notices, no per-AU calls
-        for frame, row in zip(frames, values):
+        samples = zip(frames, values) if keys is None else _key_rows(keys, len(names))
+        if keys is not None:  # validators and retime read the samples as keys, not frames
+            weight_spec.SetInfo("customData", {"diviseme": {"keys": "landmarks"}})
+        for frame, row in samples:
             layer.SetTimeSample(attr_path, frame, Vt.FloatArray.FromNumpy(row))
         if getattr(tracks, "joints", None) is not None and joint_rest is not None:
             from .joints import author_joint_motion
 
             author_joint_motion(layer, anim_path, frames, tracks.joints, joint_rest)
     return layer
+
+
+def _key_rows(keys, width: int):
+    codes, rows = keys
+    rows = np.ascontiguousarray(rows, dtype=np.float32)
+    if rows.shape != (len(codes), width):
+        raise StageError(f"keys have shape {rows.shape}; expected ({len(codes)}, {width})")
+    return zip(np.asarray(codes, dtype=np.float64).tolist(), rows)
 
 
 def save_layer(layer: Sdf.Layer, target: str | os.PathLike) -> Path:

@@ -271,7 +271,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
                text: str = "", mapping: Mapping | str | os.PathLike | None = None,
                camera: bool = True, skel_root: str | None = None, prim_path: str | None = None,
                copy: bool = False, add_to: bool = False,
-               provenance: dict | None = None) -> ShotPaths:
+               provenance: dict | None = None, keys: str = "frames") -> ShotPaths:
     """Write the animation layer and the shot stage that places the head at ``prim_path``.
 
     The shot's defaultPrim is /World; the head is referenced at ``prim_path`` (default
@@ -322,12 +322,20 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         from .joints import skeleton_rest
 
         joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
+    weights = shape_map.apply(tracks.weights)
+    keyed = None
+    if keys == "landmarks":  # keys an animator can edit and re-time, checked against frames
+        from .keys import landmark_keys
+
+        keyed = landmark_keys(tracks, weights, shape_map.apply, str(shot),
+                              list(shape_map.shape_names))
     anim_layer = build_anim_layer(
         tracks, skeleton=str(binding.skeleton.ReplacePrefix(head_top, character)),
         shape_names=list(shape_map.shape_names),
-        weights=shape_map.apply(tracks.weights), text=text or None,
+        weights=weights, text=text or None,
         audio_prim=audio_prim if audio_path is not None else None,
-        add_binding_api=not binding.skeleton_has_binding_api, joint_rest=joint_rest)
+        add_binding_api=not binding.skeleton_has_binding_api, joint_rest=joint_rest,
+        keys=keyed)
     with Sdf.ChangeBlock():
         # The animation layer is opened on its own too (usdview, validators): give it the
         # head's units so it is a well-formed stage by itself.

@@ -9,6 +9,7 @@ from functools import lru_cache
 import numpy as np
 
 from .. import schema as s
+from ..anim_layer import KEYS_DATA
 from .findings import Finding, error, listed, warning
 
 #: Tolerance on weights: the writer clips to [0, 1] in float32.
@@ -233,6 +234,20 @@ def _animation_of(prim):
     return None
 
 
+def _keys_cover(anim, samples, first: int, last: int, stage) -> list[Finding]:
+    """Keys (--keys landmarks) are linear between them: they must span the speech's frames."""
+    out = []
+    if not len(samples) or samples.min() > first + 1e-6 or samples.max() < last - 1e-6:
+        span = f"{samples.min():g}-{samples.max():g}" if len(samples) else "none"
+        out.append(error("MissingFrames", anim, f"blendShapeWeights keys span {span} but the "
+                         f"speech covers frames {first}-{last}"))
+    if stage.HasAuthoredTimeCodeRange() and (stage.GetStartTimeCode() > first
+                                             or stage.GetEndTimeCode() < last):
+        out.append(warning("StageRange", anim, f"the stage plays {stage.GetStartTimeCode():g}-"
+                           f"{stage.GetEndTimeCode():g} but the speech covers {first}-{last}"))
+    return out
+
+
 def check_speech_timing(prim) -> list[Finding]:
     """The animation has a weight sample at every frame the speech covers, in time codes
     that are frames at the speech's frame rate."""
@@ -257,6 +272,8 @@ def check_speech_timing(prim) -> list[Finding]:
     last = first + int(math.ceil(max(speech.ends) * fps - FRAME_EPS))
     attr = anim.GetAttribute("blendShapeWeights")
     samples = np.asarray(attr.GetTimeSamples() if attr else [], dtype=np.float64)
+    if attr and attr.GetCustomDataByKey(KEYS_DATA) == "landmarks":
+        return out + _keys_cover(anim, samples, first, last, stage)
     on_frame = np.abs(samples - np.round(samples)) <= 1e-6
     if (~on_frame).any():
         out.append(warning("OffFrameSamples", anim, f"{int((~on_frame).sum())} weight samples "
