@@ -93,7 +93,7 @@ def test_when_the_output_extension_is_wrong_then_nothing_is_read_or_written(two_
     out = tmp_path / "two.txt"
     assert main(["tracks", str(two_pho), "-o", str(out)]) == 1
     assert capsys.readouterr().err.strip() == (
-        f"diviseme tracks: error: -o {out}: the output must end in .csv or .json (or be -)")
+        f"diviseme tracks: error: -o {out}: the output must end in .csv, .json, .otio or .tsv (or be -)")
     assert not out.exists()
 
 

@@ -22,6 +22,7 @@ COMMANDS = {
     "say": "say",
     "sync": "sync",
     "retime": "retime",
+    "export": "export",
     "batch": "batch",
     "farm": "farm",
     "samples": "samples",
