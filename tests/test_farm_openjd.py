@@ -67,14 +67,16 @@ def test_when_render_is_asked_then_steps_chain_and_tasks_pair_shots_with_chunks(
 
 
 def test_when_tasks_exceed_openjd_limits_then_render_steps_are_split(tmp_path, head):
-    manifest = read_manifest(phoneme_manifest(tmp_path, 3, head=head))
+    manifest = read_manifest(phoneme_manifest(tmp_path, 3, seconds=(15.0, 16.0), head=head))
     template = job_template(manifest, tmp_path / "job.yaml", tmp_path / "out", render=True,
-                            frames="1-1100", chunk=1)
+                            chunk=1)
     names = [s["name"] for s in template["steps"]]
     assert names[0] == "generate" and names[-1] == "assemble"
     renders = [s for s in template["steps"] if s["name"].startswith("render")]
     sizes = [len(s["parameterSpace"]["taskParameterDefinitions"][0]["range"]) for s in renders]
-    assert sum(sizes) == 3300 and max(sizes) <= MAX_RANGE
+    total = sum(last - first + 1 for first, last in map(frame_range, manifest.rows))
+    assert total > MAX_RANGE and sum(sizes) == total and max(sizes) <= MAX_RANGE
+    assert len(renders) == 2
     assert template["steps"][-1]["dependencies"] == [{"dependsOn": s["name"]} for s in renders]
 
 
@@ -175,3 +177,75 @@ def test_when_the_rows_are_published_then_the_template_takes_their_ranges_from_t
     (out / manifest.rows[0].id / "row.json").write_text("{}")  # no longer current
     with pytest.raises(AssertionError, match="read the source of"):
         job_template(manifest, tmp_path / "job.yaml", out, render=True, chunk=1000)
+
+
+def test_when_frames_are_given_then_they_are_a_job_parameter_expanded_by_openjd(tmp_path, head):
+    manifest = read_manifest(phoneme_manifest(tmp_path, 2, seconds=(1.0, 1.0), head=head))
+    template = job_template(manifest, tmp_path / "job.yaml", tmp_path / "out", render=True,
+                            frames="1001-1009x2", resolution="64x48", spp=4)
+    params = {p["name"]: p for p in template["parameterDefinitions"]}
+    assert params["Frames"]["default"] == "1001-1009:2"  # OpenJD's step syntax
+    assert (params["Resolution"]["default"], params["Spp"]["default"]) == ("64x48", 4)
+    assert params["Resolution"]["userInterface"]["control"] == "LINE_EDIT"
+    assert params["Spp"]["userInterface"]["control"] == "SPIN_BOX"
+    assert params["OutDir"]["userInterface"]["control"] == "CHOOSE_DIRECTORY"
+    assert params["Manifest"]["userInterface"]["control"] == "CHOOSE_INPUT_FILE"
+    (render,) = [s for s in template["steps"] if s["name"] == "render"]
+    space = render["parameterSpace"]
+    assert space["combination"] == "Shot * Frame"
+    assert space["taskParameterDefinitions"][1] == {"name": "Frame", "type": "INT",
+                                                    "range": "{{Param.Frames}}"}
+    args = render["script"]["actions"]["onRun"]["args"]
+    assert args[4:] == ["--frames", "{{Task.Param.Frame}}", "--quiet", "--resolution",
+                        "{{Param.Resolution}}", "--spp", "{{Param.Spp}}"]
+
+
+def test_when_frames_fall_outside_a_shot_then_the_template_is_refused_naming_it(
+        tmp_path, head, capsys):
+    manifest = phoneme_manifest(tmp_path, 1, seconds=(0.5, 0.5), head=head)
+    first, last = frame_range(read_manifest(manifest).rows[0])
+    out = tmp_path / "job.yaml"
+    assert cli(["farm", "openjd", str(manifest), "-o", str(out), "--render",
+                "--frames", f"{first}-{last + 3}"]) == 1
+    err = capsys.readouterr().err
+    assert f"shot line_0000 runs {first}-{last}" in err and "3 of the frames" in err
+    assert not out.exists()
+
+
+@needs_openjd
+@pytest.mark.slow
+def test_when_a_bundle_runs_with_overridden_parameters_then_the_frames_follow_them(
+        tmp_path, head):
+    """openjd check on the bundle's template, then a run with Frames, Resolution, Spp and
+    OutDir given at submission, not as written."""
+    folder = tmp_path / "job"
+    manifest = phoneme_manifest(folder, 1, head=head)
+    bundle = tmp_path / "bundle"
+    assert cli(["farm", "openjd", str(manifest), "--bundle", str(bundle), "--render",
+                "--frames", "1001-1004", "--resolution", "640x480", "--spp", "16",
+                "--outdir", str(folder / "written")]) == 0
+    assert sorted(p.name for p in bundle.iterdir()) == [
+        "asset_references.yaml", "parameter_values.yaml", "template.yaml"]
+    values = {v["name"]: v["value"] for v in
+              yaml.safe_load((bundle / "parameter_values.yaml").read_text())["parameterValues"]}
+    assert values == {"Manifest": str(manifest.resolve()), "OutDir": str(folder / "written")}
+    refs = yaml.safe_load((bundle / "asset_references.yaml").read_text())["assetReferences"]
+    assert str(manifest.resolve()) in refs["inputs"]["filenames"]
+    assert str(head.resolve()) in refs["inputs"]["filenames"]
+    assert refs["outputs"]["directories"] == [str(folder / "written")]
+    checked = _openjd("check", bundle / "template.yaml")
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    out = folder / "overridden"
+    done = _openjd("run", bundle / "template.yaml", "--step", "render", "--run-dependencies",
+                   "-p", f"Diviseme={DIVISEME}", "-p", f"Manifest={manifest.resolve()}",
+                   "-p", f"OutDir={out}", "-p", "Frames=1002-1003", "-p", "Resolution=32x24",
+                   "-p", "Spp=1")
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    renders = sorted((out / "line_0000" / "renders").glob("*.exr"))
+    assert [p.name.split(".")[-2] for p in renders] == ["1002", "1003"]
+    from diviseme.render.exr import read_header
+
+    header = read_header(renders[0])
+    lo, hi = header["dataWindow"]
+    assert (hi[0] - lo[0] + 1, hi[1] - lo[1] + 1) == (32, 24)
+    assert not (folder / "written").exists()

@@ -1,13 +1,15 @@
 """Write render-farm jobs for a batch manifest: an OpenJD job template (AWS Deadline Cloud).
 
-diviseme farm openjd MANIFEST -o job.template.yaml [--render] [--chunk N] [--frames RANGE]
+diviseme farm openjd MANIFEST -o job.template.yaml|--bundle DIR [--render] [--chunk N] [--frames RANGE]
 
 The job has the steps generate (diviseme batch: every row's layers), then with --render
 render (one task a chunk of a shot's frames, each calling 'diviseme render shot.usda
 --frames CHUNK') and assemble (diviseme preview: one review movie a shot), each
 depending on the one before. Run it locally with
 'openjd run job.template.yaml --step assemble --run-dependencies'. Without --frames each
-shot's frame range is worked out now, from its inputs, exactly as the batch will.
+shot's frame range is worked out now, from its inputs, exactly as the batch will; a
+--frames range outside a shot is refused now. OutDir, Resolution, Spp and Frames are job
+parameters (-p Name=VALUE at submission). --bundle DIR writes a Deadline Cloud job bundle.
 """
 
 from __future__ import annotations
@@ -25,7 +27,11 @@ def build_parser():
     p = parser(NAME, __doc__)
     p.add_argument("engine", choices=["openjd"], help="the job format (openjd)")
     p.add_argument("manifest", help="the batch manifest (.csv or .json)")
-    p.add_argument("-o", "--output", required=True, help="the job template to write (.yaml)")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("-o", "--output", help="the job template to write (.yaml)")
+    target.add_argument("--bundle", metavar="DIR",
+                        help="write a Deadline Cloud job bundle in DIR: template.yaml, "
+                             "parameter_values.yaml, asset_references.yaml")
     p.add_argument("--outdir", default=None,
                    help="the batch output folder the job writes (default: 'batch' beside the "
                         "template); a job parameter, so it can be changed at submission")
@@ -47,7 +53,6 @@ def body(args) -> int:
     from ..atomic import write_text
     from ..batch.manifest import read_manifest
     from ..batch.openjd import job_template, template_yaml
-    from ..batch.row import Options
     from .render import check_size
 
     if args.chunk < 1:
@@ -57,20 +62,37 @@ def body(args) -> int:
     if args.frames and not args.render:
         raise UsageError("--frames needs --render")
     check_size(args.resolution, args.spp)
-    out = Path(args.output)
+    out = Path(args.bundle) / "template.yaml" if args.bundle else Path(args.output)
     defaults = row_defaults(args)
     manifest = read_manifest(args.manifest, defaults)
     outdir = Path(args.outdir).resolve() if args.outdir else out.resolve().parent / "batch"
     extra = default_args(defaults) + (["--validate"] if args.validate else [])
-    render_args = Options(resolution=args.resolution, spp=args.spp).render_args()
     template = job_template(manifest, out, outdir, render=args.render, frames=args.frames,
                             chunk=args.chunk, generate_tasks=args.generate_tasks, batch_args=extra,
-                            render_args=render_args)
-    write_text(out, template_yaml(template))
+                            resolution=args.resolution, spp=args.spp)
+    if args.bundle:
+        from ..batch.openjd import job_bundle
+
+        values = {"Manifest": str(manifest.path.resolve()), "OutDir": str(outdir)}
+        inputs = [manifest.path.resolve(), *_row_inputs(manifest)]
+        job_bundle(template, Path(args.bundle), values, inputs, [outdir])
+    else:
+        write_text(out, template_yaml(template))
     tasks = sum(_task_count(s) for s in template["steps"])
-    info(args, f"wrote {out}: {len(template['steps'])} steps, {tasks} tasks, "
+    info(args, f"wrote {args.bundle or out}: {len(template['steps'])} steps, {tasks} tasks, "
                f"{len(manifest.rows)} rows")
     return 0
+
+
+def _row_inputs(manifest) -> list[Path]:
+    """The files the rows read (sources, heads, audio, data files), for asset references."""
+    found = []
+    for row in manifest.rows:
+        settings = row.settings()
+        for path in (settings.source.path, settings.head, settings.audio, settings.database):
+            if path and Path(path).exists():
+                found.append(Path(path).resolve())
+    return found
 
 
 def _task_count(step: dict) -> int:
