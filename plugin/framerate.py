@@ -57,7 +57,8 @@ def format_fps(fps: Fraction) -> str:
 
 
 def parse_frame_range(text: str) -> list[int]:
-    """Parse farm syntax: '1001-1072', '1001-1072x2', '1001,1010,1020-1030', '1001'."""
+    """Parse farm syntax: '1001-1072', '1001-1072x2', '1001,1010,1020-1030', '1001', and
+    the 'first:last' form of usdrecord and Nuke ('1001:1072', '1001:1072x2')."""
     frames: list[int] = []
     if not str(text).strip():
         raise InputError("empty frame range; use e.g. 1001-1072, 1001-1072x2 or 1001,1010")
@@ -74,14 +75,18 @@ def parse_frame_range(text: str) -> list[int]:
             if step <= 0:
                 raise InputError(f"bad step in frame range part {part!r}; use e.g. 1001-1072x2")
         try:
-            if "-" in body[1:]:
+            if ":" in body:
+                first_text, _, last_text = body.partition(":")
+                first, last = int(first_text), int(last_text)
+            elif "-" in body[1:]:
                 idx = body.index("-", 1)
                 first, last = int(body[:idx]), int(body[idx + 1 :])
             else:
                 first = last = int(body)
         except ValueError:
             raise InputError(
-                f"cannot read frame range part {part!r}; use e.g. 1001-1072, 1001-1072x2 or 1001,1010"
+                f"cannot read frame range part {part!r}; use e.g. 1001-1072, 1001-1072x2, "
+                "1001:1072 or 1001,1010"
             ) from None
         if last < first:
             raise InputError(f"frame range part {part!r} ends before it starts")

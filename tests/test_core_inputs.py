@@ -40,9 +40,23 @@ def test_frame_ranges_in_farm_syntax():
     assert parse_frame_range("1001-1005") == [1001, 1002, 1003, 1004, 1005]
     assert parse_frame_range("1001-1009x4") == [1001, 1005, 1009]
     assert parse_frame_range("1001,1010,1020-1022") == [1001, 1010, 1020, 1021, 1022]
-    for bad in ["1005-1001", "a-b", "1001-1010x0", ""]:
+    for bad in ["1005-1001", "a-b", "1001-1010x0", "", "1001:", "1005:1001", "1001:1005:2"]:
         with pytest.raises(InputError):
             parse_frame_range(bad)
+
+
+def test_when_a_range_is_written_first_colon_last_then_it_reads_as_usdrecord_means_it():
+    assert parse_frame_range("1001:1004") == parse_frame_range("1001-1004") == [1001, 1002,
+                                                                                1003, 1004]
+    assert parse_frame_range("1001:1009x4") == [1001, 1005, 1009]
+    assert parse_frame_range("-2:1") == [-2, -1, 0, 1]
+
+
+def test_when_render_gets_dash_f_then_it_is_the_frames_option():
+    from diviseme.console.render import build_parser
+
+    args = build_parser().parse_args(["shot.usda", "-o", "renders", "-f", "1001:1002"])
+    assert args.frames == "1001:1002"
 
 
 def test_when_items_are_durations_then_times_accumulate_and_gaps_become_pauses():
@@ -122,3 +136,15 @@ def test_atomic_outputs_get_ordinary_permissions(tmp_path):
     finally:
         os.umask(mask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o644
+
+
+@pytest.mark.parametrize("pattern", ["say.####.exr", "say.%04d.exr", "frame.exr"])
+def test_when_render_is_given_a_frame_pattern_then_it_is_refused_rather_than_made_a_folder(
+        tmp_path, capsys, pattern):
+    from diviseme.console import main
+
+    target = tmp_path / "renders" / pattern
+    assert main(["render", "shot.usda", "-o", str(target)]) == 1
+    err = capsys.readouterr().err
+    assert "-o is the folder the frames go in" in err and str(tmp_path / "renders") in err
+    assert not (tmp_path / "renders").exists()

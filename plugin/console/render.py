@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
+from ..errors import UsageError
 from ..pipeline.render import check_size, parse_resolution
 from .common import info, parser, run
 
@@ -25,8 +27,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = parser("render", __doc__)
     p.add_argument("stage", help="shot stage (.usda/.usdc/.usd)")
     p.add_argument("-o", "--output", required=True, help="folder for the EXR frames")
-    p.add_argument("--frames", default=None,
-                   help="farm syntax: 1001-1072, 1001-1072x2, 1001,1010,1020-1030 "
+    p.add_argument("-f", "--frames", default=None,
+                   help="farm syntax: 1001-1072, 1001-1072x2, 1001:1072, 1001,1010,1020-1030 "
                         "(default: the stage's whole range)")
     p.add_argument("--resolution", default="640x480", help="WIDTHxHEIGHT (640x480)")
     p.add_argument("--spp", type=int, default=64, help="samples per pixel (64)")
@@ -47,6 +49,12 @@ def body(args: argparse.Namespace) -> int:
     from ..pipeline import RenderSettings, preview, render
 
     w, h = check_size(args.resolution, args.spp)
+    name = Path(args.output).name
+    if "#" in name or "%0" in name or name.lower().endswith(".exr"):
+        # a pattern would otherwise become a folder named after it
+        raise UsageError(f"-o {args.output}: -o is the folder the frames go in (named "
+                         "<shot>.<frame>.exr); give the folder, e.g. -o "
+                         f"{Path(args.output).parent.as_posix() or '.'}")
     settings = RenderSettings(w, h, args.spp, args.seed, args.compression, args.camera,
                               args.variant)
     log = common_log(args)
@@ -63,8 +71,6 @@ def body(args: argparse.Namespace) -> int:
         info(args, f"diviseme render: {len(result.written)} frame(s) written to {args.output}, "
                    f"{sum(steady) / len(steady):.2f} s/frame{reuse}")
     if args.preview:
-        from pathlib import Path
-
         made = preview(args.output, Path(args.output) / "review", log=log)
         info(args, f"diviseme render: review material in {made.folder}")
     return 0
