@@ -103,3 +103,47 @@ def test_when_landmark_keys_cannot_hold_the_weights_then_the_shot_is_refused(
         make_shot(settings, tmp_path / "shot.usda")
     assert "--keys frames" in str(err.value)
     assert list(tmp_path.iterdir()) == []
+
+
+ICT = Path(__file__).resolve().parents[2] / "shared" / "data" / "heads" / "ict-facekit"
+
+
+@pytest.fixture
+def ict_mapping(tmp_path):
+    """The bundled arkit mapping without tongueOut, a shape the ICT-FaceKit head lacks."""
+    import json
+
+    if not (ICT / "ict-arkit.usdc").is_file():
+        pytest.skip("the ICT-FaceKit head is not in ../shared/data/heads/ict-facekit")
+    doc = json.loads((Path(__file__).resolve().parents[1] / "plugin" / "data" / "mappings"
+                      / "arkit.json").read_text())
+    for entry in doc["action_units"].values():
+        entry["shapes"].pop("tongueOut", None)
+    path = tmp_path / "ict.mapping.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_when_a_real_head_is_keyed_at_landmarks_then_usdskel_gives_its_frames(tmp_path,
+                                                                              ict_mapping):
+    """On the ICT-FaceKit head through the ARKit mapping: the keys are mapped shape weights."""
+    shots = {}
+    for keys in ("landmarks", "frames"):
+        settings = ShotSettings(Source("phonemes", str(SHOTS / "all-visemes" / "input.json")),
+                                keys=keys, head=str(ICT / "ict-arkit.usdc"),
+                                mapping=str(ict_mapping), living_head=LivingHead(enabled=False))
+        shots[keys] = make_shot(settings, tmp_path / keys / "shot.usda").paths
+    posed = {}
+    for keys, paths in shots.items():
+        stage = Usd.Stage.Open(str(paths.shot))
+        skel = UsdSkel.Skeleton(stage.GetPrimAtPath(paths.skeleton))
+        cache = UsdSkel.Cache()
+        cache.Populate(UsdSkel.Root.Find(skel.GetPrim()), Usd.PrimDefaultPredicate)
+        anim = cache.GetSkelQuery(skel).GetAnimQuery()
+        frames = range(paths.start_frame, paths.end_frame + 1)
+        posed[keys] = np.array([anim.ComputeBlendShapeWeights(f) for f in frames])
+        posed[keys + " samples"] = anim.GetPrim().GetAttribute(
+            "blendShapeWeights").GetNumTimeSamples()
+    assert posed["landmarks samples"] < posed["frames samples"] == len(posed["frames"])
+    assert np.abs(posed["landmarks"] - posed["frames"]).max() <= TOLERANCE
+    assert posed["frames"].max() > 0.3

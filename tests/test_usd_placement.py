@@ -17,7 +17,7 @@ from usd_test_heads import au_head
 
 from diviseme.errors import StageError
 from diviseme.generator import generate
-from diviseme.pipeline import ShotSettings, Source, make_shot
+from diviseme.pipeline import LivingHead, ShotSettings, Source, make_shot
 from diviseme.usd.placement import SAMPLE_HEAD_ID, sample_head_folder
 from diviseme.usd.shot import write_shot
 from diviseme.utterance import Utterance
@@ -173,3 +173,47 @@ def test_when_a_shot_is_made_then_its_layers_say_what_made_them(tmp_path):
     assert anim_data["inputs"]["source"] == {"path": relative, "hash": digest}
     recorded = ShotSettings.from_dict(json.loads(anim_data["settings"]))
     assert recorded.source.path == relative and recorded.prim_path == "/World/chars/ann"
+
+
+ICT = Path(__file__).resolve().parents[2] / "shared" / "data" / "heads" / "ict-facekit"
+
+
+def test_when_two_characters_one_a_copied_real_head_move_then_both_compose_elsewhere(tmp_path):
+    """The sample head and the ICT-FaceKit head (copied beside the shot) at /World/chars/*:
+    the folder moves, and a Python that never imports diviseme opens it with the search
+    path `diviseme env` exports."""
+    if not (ICT / "ict-arkit.usdc").is_file():
+        pytest.skip("the ICT-FaceKit head is not in ../shared/data/heads/ict-facekit")
+    doc = json.loads((Path(__file__).resolve().parents[1] / "plugin" / "data" / "mappings"
+                      / "arkit.json").read_text())
+    for entry in doc["action_units"].values():
+        entry["shapes"].pop("tongueOut", None)  # a shape the ICT head lacks
+    mapping = tmp_path / "ict.mapping.json"
+    mapping.write_text(json.dumps(doc))
+    shot = tmp_path / "made" / "shot.usda"
+    make_shot(ShotSettings(Source("phonemes", str(INPUT)), prim_path="/World/chars/ann",
+                           living_head=LivingHead(enabled=False)), shot)
+    make_shot(ShotSettings(Source("phonemes", str(INPUT)), prim_path="/World/chars/ict",
+                           head=str(ICT / "ict-arkit.usdc"), mapping=str(mapping),
+                           copy_head=True, living_head=LivingHead(enabled=False)),
+              shot, add_to=True)
+    assert (tmp_path / "made" / "ict" / "head" / "ict-arkit.usdc").is_file()
+    moved = tmp_path / "moved"
+    shutil.move(str(tmp_path / "made"), str(moved))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PXR_")}
+    env["PXR_AR_DEFAULT_SEARCH_PATH"] = str(sample_head_folder())
+    script = ("import json, sys\nfrom pxr import Usd, UsdSkel\n"
+              "s = Usd.Stage.Open(sys.argv[1])\n"
+              "out = {'errors': [str(e) for e in s.GetCompositionErrors()]}\n"
+              "for c in ('ann', 'ict'):\n"
+              "    a = [p for p in Usd.PrimRange(s.GetPrimAtPath('/World/chars/' + c))"
+              " if p.IsA(UsdSkel.Animation) and p.GetName() == 'SpeechAnim']\n"
+              "    w = a[0].GetAttribute('blendShapeWeights').Get(1010) if a else None\n"
+              "    out[c] = float(max(w)) if w else None\n"
+              "print(json.dumps(out))\n")
+    done = subprocess.run([sys.executable, "-c", script, str(moved / "shot.usda")],
+                          capture_output=True, text=True, timeout=120, env=env, cwd="/")
+    assert done.returncode == 0, done.stderr
+    opened = json.loads(done.stdout)
+    assert opened["errors"] == []
+    assert opened["ann"] > 0.1 and opened["ict"] > 0.1
