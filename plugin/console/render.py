@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from ..errors import UsageError
 from ..pipeline.render import check_size, parse_resolution
 from .common import info, parser, run
 
@@ -46,15 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def body(args: argparse.Namespace) -> int:
+    check_output_folder(args.output)
     from ..pipeline import RenderSettings, preview, render
 
     w, h = check_size(args.resolution, args.spp)
-    name = Path(args.output).name
-    if "#" in name or "%0" in name or name.lower().endswith(".exr"):
-        # a pattern would otherwise become a folder named after it
-        raise UsageError(f"-o {args.output}: -o is the folder the frames go in (named "
-                         "<shot>.<frame>.exr); give the folder, e.g. -o "
-                         f"{Path(args.output).parent.as_posix() or '.'}")
     settings = RenderSettings(w, h, args.spp, args.seed, args.compression, args.camera,
                               args.variant)
     log = common_log(args)
@@ -71,6 +64,8 @@ def body(args: argparse.Namespace) -> int:
         info(args, f"diviseme render: {len(result.written)} frame(s) written to {args.output}, "
                    f"{sum(steady) / len(steady):.2f} s/frame{reuse}")
     if args.preview:
+        from pathlib import Path
+
         made = preview(args.output, Path(args.output) / "review", log=log)
         info(args, f"diviseme render: review material in {made.folder}")
     return 0
@@ -79,6 +74,19 @@ def body(args: argparse.Namespace) -> int:
 def common_log(args: argparse.Namespace):
     """Status lines prefixed with the command's name, silenced by --quiet."""
     return lambda m: info(args, f"diviseme render: {m}")
+
+
+def check_output_folder(output: str) -> None:
+    """Refuse a frame pattern for -o, which would otherwise become a folder named after it."""
+    from pathlib import Path
+
+    from ..errors import UsageError
+
+    name = Path(output).name
+    if "#" in name or "%0" in name or name.lower().endswith(".exr"):
+        raise UsageError(f"-o {output}: -o is the folder the frames go in (named "
+                         "<shot>.<frame>.exr); give the folder, e.g. -o "
+                         f"{Path(output).parent.as_posix() or '.'}")
 
 
 def main(argv: list[str] | None = None) -> int:
