@@ -316,12 +316,6 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         if audio_path.suffix.lower() not in AUDIO_SUFFIXES:
             raise StageError(f"audio must be one of {', '.join(AUDIO_SUFFIXES)}", str(audio_path))
     audio_prim = AUDIO_PRIM if not taken else f"{AUDIO_PRIM}_{character.name}"
-
-    joint_rest = None
-    if getattr(tracks, "joints", None) is not None:  # head motion: needs the rest pose
-        from .joints import skeleton_rest
-
-        joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
     weights = shape_map.apply(tracks.weights)
     keyed = None
     if keys == "landmarks":  # keys an animator can edit and re-time, checked against frames
@@ -329,6 +323,12 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
 
         keyed = landmark_keys(tracks, weights, shape_map.apply, str(shot),
                               list(shape_map.shape_names))
+
+    joint_rest = None
+    if getattr(tracks, "joints", None) is not None:  # head motion: needs the rest pose
+        from .joints import skeleton_rest
+
+        joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
     anim_layer = build_anim_layer(
         tracks, skeleton=str(binding.skeleton.ReplacePrefix(head_top, character)),
         shape_names=list(shape_map.shape_names),
