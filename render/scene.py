@@ -30,17 +30,22 @@ AOVS = "depth:depth,normal:sh_normal,albedo:albedo"
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
     """The shot stage at ``path`` with every sublayer present, or a StageError saying why not."""
     stage = open_usd(path)
+    _refuse_unresolved_heads(stage, path)
     root = stage.GetRootLayer()
     for sub in root.subLayerPaths:
         if Sdf.Layer.FindOrOpenRelativeToLayer(root, sub) is None:
             raise StageError(f"cannot load its sublayer {sub}; the shot is incomplete without it",
                              str(path))
-    for error in stage.GetCompositionErrors():  # a head reference that did not resolve
-        if "reference" in str(error).lower() or "asset" in str(error).lower():
+    return stage
+
+
+def _refuse_unresolved_heads(stage: Usd.Stage, path) -> None:
+    """A character's head reference that did not resolve fails here, not as an empty frame."""
+    for error in stage.GetCompositionErrors():
+        if "for reference" in str(error).lower():
             raise StageError(f"a character's head does not compose: {str(error).strip()[:300]} "
                              "(a moved head, or the bundled head without 'eval \"$(diviseme "
                              "env)\"' in another USD host)", str(path))
-    return stage
 
 
 def shot_name(path: str | os.PathLike) -> str:

@@ -217,3 +217,17 @@ def test_when_two_characters_one_a_copied_real_head_move_then_both_compose_elsew
     opened = json.loads(done.stdout)
     assert opened["errors"] == []
     assert opened["ann"] > 0.1 and opened["ict"] > 0.1
+
+
+def test_when_a_characters_head_does_not_resolve_then_the_renderer_says_so(tmp_path, tracks):
+    from diviseme.render.scene import open_stage
+
+    (tmp_path / "assets").mkdir()
+    head = au_head(tmp_path / "assets" / "head.usda")
+    paths = write_shot(tracks, tmp_path / "shot" / "shot.usda", head=head)
+    shutil.rmtree(tmp_path / "assets")  # the head moved away
+    with pytest.raises(StageError) as err:
+        open_stage(paths.shot)
+    assert "a character's head does not compose" in str(err.value)
+    assert "assets/head.usda@ for reference" in str(err.value)
+    assert err.value.where == str(paths.shot)
