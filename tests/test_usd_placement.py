@@ -231,3 +231,19 @@ def test_when_a_characters_head_does_not_resolve_then_the_renderer_says_so(tmp_p
     assert "a character's head does not compose" in str(err.value)
     assert "assets/head.usda@ for reference" in str(err.value)
     assert err.value.where == str(paths.shot)
+
+
+def test_when_a_manifest_row_names_a_prim_path_then_the_batch_places_the_head_there(tmp_path):
+    from diviseme.batch.manifest import read_manifest
+    from diviseme.batch.runner import run_batch
+
+    manifest = tmp_path / "manifest.csv"
+    manifest.write_text(f"id,phonemes,prim_path,motion\nann,{INPUT},/World/chars/ann,false\n"
+                        f"bad,{INPUT},chars/bob,false\n")
+    report = run_batch(read_manifest(manifest), tmp_path / "out", jobs=1)
+    assert report.failed == 1
+    stage = Usd.Stage.Open(str(tmp_path / "out" / "ann" / "shot.usda"))
+    assert stage.GetPrimAtPath("/World/chars/ann/Skel/SpeechAnim").IsValid()
+    assert not (tmp_path / "out" / "bad").exists()
+    failed = [r for r in report.rows if r.get("status") == "failed"]
+    assert "prim path 'chars/bob' is not valid" in failed[0]["error"]
