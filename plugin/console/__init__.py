@@ -21,6 +21,8 @@ COMMANDS = {
     "preview": "preview",
     "say": "say",
     "sync": "sync",
+    "retime": "retime",
+    "export": "export",
     "batch": "batch",
     "farm": "farm",
     "samples": "samples",

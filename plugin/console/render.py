@@ -30,8 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = parser("render", __doc__)
     p.add_argument("stage", help="shot stage (.usda/.usdc/.usd)")
     p.add_argument("-o", "--output", required=True, help="folder for the EXR frames")
-    p.add_argument("--frames", default=None,
-                   help="farm syntax: 1001-1072, 1001-1072x2, 1001,1010,1020-1030 "
+    p.add_argument("-f", "--frames", default=None,
+                   help="farm syntax: 1001-1072, 1001-1072x2, 1001:1072, 1001,1010,1020-1030 "
                         "(default: the stage's whole range)")
     p.add_argument("--resolution", default="640x480", help="WIDTHxHEIGHT (640x480)")
     p.add_argument("--spp", type=int, default=None,
@@ -57,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def body(args: argparse.Namespace) -> int:
+    check_output_folder(args.output)
     from ..pipeline import RenderSettings, preview, render
     from ..render.quality import sample_settings
 
@@ -90,6 +91,19 @@ def body(args: argparse.Namespace) -> int:
 def common_log(args: argparse.Namespace):
     """Status lines prefixed with the command's name, silenced by --quiet."""
     return lambda m: info(args, f"diviseme render: {m}")
+
+
+def check_output_folder(output: str) -> None:
+    """Refuse a frame pattern for -o, which would otherwise become a folder named after it."""
+    from pathlib import Path
+
+    from ..errors import UsageError
+
+    name = Path(output).name
+    if "#" in name or "%0" in name or name.lower().endswith(".exr"):
+        raise UsageError(f"-o {output}: -o is the folder the frames go in (named "
+                         "<shot>.<frame>.exr); give the folder, e.g. -o "
+                         f"{Path(output).parent.as_posix() or '.'}")
 
 
 def main(argv: list[str] | None = None) -> int:
