@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HEAD = ROOT / "sample_stages" / "head" / "head.usda"
 LINE = ROOT / "sample_stages" / "shots" / "affluence" / "input.json"
 FACE = "/Head/Geom/Face"
+SHOT_FACE = "/World" + FACE  # where the shot places the head
 
 
 def over_head(path: Path) -> Path:
@@ -144,7 +145,7 @@ def test_when_the_head_under_a_shot_breaks_then_measure_refuses_the_shot(shot, c
     assert captured.out == ""
     err = captured.err.strip().splitlines()
     assert len(err) == 1
-    assert err[0].startswith(f"diviseme measure: error: {shot}: the head cannot be posed: {FACE}: ")
+    assert err[0].startswith(f"diviseme measure: error: {shot}: the head cannot be posed: {SHOT_FACE}: ")
     assert BROKEN[case][4] in err[0]
 
 
@@ -163,11 +164,11 @@ def test_when_the_animation_layer_is_missing_then_the_shot_is_refused_naming_it(
     assert not (shot.parent / "renders").exists()
 
 
-def test_when_the_head_sublayer_is_missing_then_measure_names_the_layer_not_landmarks(shot, capsys):
+def test_when_the_head_asset_is_missing_then_measure_names_the_layer_not_landmarks(shot, capsys):
     shutil.move(shot.parent.parent / "head.usda", shot.parent.parent / "moved.usda")
     assert cli(["measure", str(shot)]) == 1
     err = capsys.readouterr().err
-    assert f"cannot open {shot.parent.parent / 'head.usda'} (InvalidSublayerPath)" in err
+    assert f"cannot open {shot.parent.parent / 'head.usda'} (InvalidAssetPath)" in err
     assert "landmark" not in err
 
 
@@ -187,6 +188,6 @@ def test_when_the_jaw_joint_is_removed_under_a_shot_then_render_refuses_it_writi
                 "--spp", "1", "-q"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
-    assert err[0].startswith(f"diviseme render: error: {shot}: the head cannot be posed: {FACE}: "
+    assert err[0].startswith(f"diviseme render: error: {shot}: the head cannot be posed: {SHOT_FACE}: "
                              "skel:jointIndices holds 3")
     assert not out.exists()

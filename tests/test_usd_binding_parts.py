@@ -38,10 +38,12 @@ def shot(tmp_path_factory, shared_data):
 
 
 def _baked_points(shot_path, frame: int, mesh: str) -> np.ndarray:
-    """World points of ``mesh`` at ``frame`` as UsdSkel.BakeSkinning poses them."""
+    """World points of the head's ``mesh`` at ``frame`` as UsdSkel.BakeSkinning poses them in
+    the shot, which places the head at /World/root."""
     stage = Usd.Stage.Open(str(shot_path))
     stage.SetEditTarget(stage.GetSessionLayer())
-    root = UsdSkel.Root(stage.GetPrimAtPath("/root/Armature"))
+    root = UsdSkel.Root(stage.GetPrimAtPath("/World/root/Armature"))
+    mesh = "/World" + mesh
     assert UsdSkel.BakeSkinning(root, Gf.Interval(frame, frame))
     prim = stage.GetPrimAtPath(mesh)
     points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(frame), dtype=np.float64)
@@ -139,6 +141,6 @@ def test_when_the_rig_names_its_neck_and_head_as_a_dcc_does_then_head_motion_fin
     tracks = animate(generate(Utterance.from_items(PABAMA)), seed=3)
     paths = write_shot(tracks, tmp_path / "shot.usda", head=head, mapping="arkit")
     written = Usd.Stage.Open(str(paths.anim))
-    anim = UsdSkel.Animation(written.GetPrimAtPath("/root/Armature/Armature/SpeechAnim"))
+    anim = UsdSkel.Animation(written.GetPrimAtPath("/World/root/Armature/Armature/SpeechAnim"))
     assert list(anim.GetJointsAttr().Get()) == ["Hips/Neck", "Hips/Neck/Head"]
     assert anim.GetRotationsAttr().GetNumTimeSamples() == len(tracks.times)

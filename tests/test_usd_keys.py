@@ -66,15 +66,25 @@ def test_when_keyed_then_the_key_times_are_the_tracks_landmarks(tmp_path):
 
 
 @pytest.mark.parametrize("fps", ["25", "30000/1001"])
-def test_when_a_keyed_shot_is_retimed_then_it_equals_the_shot_generated_at_that_rate(
+def test_when_a_keyed_shot_is_retimed_then_its_curves_are_resampled_not_regenerated(
         tmp_path, fps):
+    """Re-timing moves the keys to the new rate: at each new frame UsdSkel gives what the
+    24 fps keys give at that instant. A shot generated afresh at the new rate differs where
+    contacts are held, since the generator places contact plateaus on that rate's frames."""
     shot = _make(tmp_path / "a", "all-visemes", "landmarks")
+    frames = _posed(_make(tmp_path / "b", "all-visemes", "frames", fps=fps))[0]
+    before = Usd.Stage.Open(str(shot))
+    weights = UsdSkel.Animation(before.GetPrimAtPath(f"{SKEL}/SpeechAnim")).GetBlendShapeWeightsAttr()
+    start, old_rate = int(before.GetStartTimeCode()), Fraction(before.GetTimeCodesPerSecond())
+    # the 24 fps keys at each new frame's instant, read before the layer changes
+    expected = np.array([weights.Get(float(start + Fraction(f - start) / Fraction(fps) * old_rate))
+                         for f in frames], dtype=np.float64)
+    del before, weights
     retime_shot(shot, fps)
-    regenerated = _make(tmp_path / "b", "all-visemes", "frames", fps=fps)
-    frames_a, retimed, _ = _posed(shot)
-    frames_b, fresh, _ = _posed(regenerated)
-    assert frames_a == frames_b
-    assert np.abs(retimed - fresh).max() <= TOLERANCE
+    retimed_frames, retimed, _ = _posed(shot)
+    assert retimed_frames == frames
+    assert np.abs(retimed - expected).max() <= TOLERANCE
+    assert retimed.max() > 0.5  # the line moves the mouth: the comparison is not of zeros
     stage = Usd.Stage.Open(str(shot))
     assert Fraction(stage.GetTimeCodesPerSecond()).limit_denominator(1001) == Fraction(fps)
     assert [f for f in validate_file(shot) if f.is_error] == []
@@ -109,19 +119,11 @@ ICT = Path(__file__).resolve().parents[2] / "shared" / "data" / "heads" / "ict-f
 
 
 @pytest.fixture
-def ict_mapping(tmp_path):
-    """The bundled arkit mapping without tongueOut, a shape the ICT-FaceKit head lacks."""
-    import json
-
+def ict_mapping():
+    """The bundled arkit mapping: tongueOut, which the ICT-FaceKit head lacks, is optional."""
     if not (ICT / "ict-arkit.usdc").is_file():
         pytest.skip("the ICT-FaceKit head is not in ../shared/data/heads/ict-facekit")
-    doc = json.loads((Path(__file__).resolve().parents[1] / "plugin" / "data" / "mappings"
-                      / "arkit.json").read_text())
-    for entry in doc["action_units"].values():
-        entry["shapes"].pop("tongueOut", None)
-    path = tmp_path / "ict.mapping.json"
-    path.write_text(json.dumps(doc))
-    return path
+    return "arkit"
 
 
 def test_when_a_real_head_is_keyed_at_landmarks_then_usdskel_gives_its_frames(tmp_path,

@@ -184,12 +184,7 @@ def test_when_two_characters_one_a_copied_real_head_move_then_both_compose_elsew
     path `diviseme env` exports."""
     if not (ICT / "ict-arkit.usdc").is_file():
         pytest.skip("the ICT-FaceKit head is not in ../shared/data/heads/ict-facekit")
-    doc = json.loads((Path(__file__).resolve().parents[1] / "plugin" / "data" / "mappings"
-                      / "arkit.json").read_text())
-    for entry in doc["action_units"].values():
-        entry["shapes"].pop("tongueOut", None)  # a shape the ICT head lacks
-    mapping = tmp_path / "ict.mapping.json"
-    mapping.write_text(json.dumps(doc))
+    mapping = "arkit"  # its tongueOut, which the ICT head lacks, is optional
     shot = tmp_path / "made" / "shot.usda"
     make_shot(ShotSettings(Source("phonemes", str(INPUT)), prim_path="/World/chars/ann",
                            living_head=LivingHead(enabled=False)), shot)
