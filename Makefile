@@ -61,7 +61,8 @@ $(BVENV)/.stamp:
 # Blender imports every sample shot and one over ICT-FaceKit: weights, timing, joints, a render
 interop: setup $(BVENV)/.stamp
 	$(PY) interop/expected.py -o out/interop
-	$(BVENV)/bin/python interop/blender_check.py out/interop
+	@# the shots reference the bundled head through USD's search path, as `diviseme env` sets it
+	eval "$$($(VENV)/bin/diviseme env)" && $(BVENV)/bin/python interop/blender_check.py out/interop
 
 clean:
 	rm -rf $(VENV) $(BVENV) out build *.egg-info .pytest_cache .ruff_cache

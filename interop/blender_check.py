@@ -132,6 +132,8 @@ def check_render(exp: dict, folder: Path) -> list[str]:
     closed = _render(info["bilabial"]["frame"], folder / "blender-bilabial.png")
     sc.frame_set(exp["start"])
     ob = _object(info["mesh"])
+    if ob is None:
+        return [f"{info['mesh']}: no such object in Blender to find the mouth on"]
     pts = [world_to_camera_view(sc, sc.camera, ob.matrix_world @ ob.data.vertices[i].co)
            for i in info["landmarks"].values()]
     xs = [p.x * RENDER[0] for p in pts]
