@@ -52,7 +52,9 @@ def _body(args) -> int:
         from ..framerate import parse_frame_range
         from .render import check_size
 
-        check_size(args.resolution, args.spp)
+        from ..render.quality import sample_settings
+
+        check_size(args.resolution, sample_settings(args.quality, args.spp, None)[0])
         if args.frames:
             parse_frame_range(args.frames)
     say_shot = out / "say" / "shot.usda"
@@ -69,7 +71,9 @@ def _body(args) -> int:
           quiet, capture=out / "affluence" / "compare.txt")
     if not args.no_render:
         render = ["render", str(say_shot), "-o", str(out / "say" / "renders"),
-                  "--resolution", args.resolution, "--spp", str(args.spp), "--preview", "--quiet"]
+                  "--resolution", args.resolution, "--quality", args.quality, "--preview", "--quiet"]
+        if args.spp is not None:
+            render += ["--spp", str(args.spp)]
         if args.frames:
             render += ["--frames", args.frames]
         _step("render and review", render, quiet)
@@ -81,7 +85,8 @@ def _body(args) -> int:
     print(f"  {out / 'affluence' / 'compare.png'}  di-viseme vs Cohen & Massaro tracks")
     if not args.no_render:
         review = out / "say" / "renders" / "review"
-        print(f"  {out / 'say' / 'renders'}/          EXR frames (beauty, depth, normals, albedo)")
+        print(f"  {out / 'say' / 'renders'}/          EXR frames (denoised beauty, raw beauty, depth, "
+              "normals, albedo)")
         print(f"  {review / 'say.contact.png'}  contact sheet with phonemes")
         print(f"  {review / 'say.mp4'}           H.264 review movie with the line's audio")
     return 0
@@ -92,7 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("-o", "--output", default="out/demo", help="output folder (out/demo)")
     p.add_argument("--line", default=LINE, help="the line to speak")
     p.add_argument("--resolution", default="320x240", help="render size (320x240)")
-    p.add_argument("--spp", type=int, default=16, help="samples per pixel (16)")
+    p.add_argument("--quality", choices=["draft", "review", "final"], default="review",
+                   help="render preset (review: 16 spp, denoised)")
+    p.add_argument("--spp", type=int, default=None, help="samples per pixel (the preset's)")
     p.add_argument("--frames", default=None, help="frames to render (default: the whole line)")
     p.add_argument("--no-render", action="store_true", help="skip rendering")
     p.add_argument("-q", "--quiet", action="store_true", help="no step lines")
