@@ -50,9 +50,8 @@ def _body(args) -> int:
     quiet = args.quiet
     if not args.no_render:  # refuse bad render options before minutes of other steps
         from ..framerate import parse_frame_range
-        from .render import check_size
-
         from ..render.quality import sample_settings
+        from .render import check_size
 
         check_size(args.resolution, sample_settings(args.quality, args.spp, None)[0])
         if args.frames:
