@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import traceback
 from collections.abc import Callable
@@ -187,3 +188,13 @@ def read_input(args: argparse.Namespace):
     from ..pipeline import read_source
 
     return read_source(settings_for_input(args)).utterance
+
+
+def write_stdout(text: str) -> None:
+    """Write a command's result to standard output; a reader that stops early (``| head``)
+    has what it wanted, so a closed pipe ends the output quietly, as other tools do."""
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -16,7 +16,6 @@ files with a reason for each entry (plugin/data/mappings/arkit.json, plugin/data
 
 from __future__ import annotations
 
-import os
 import sys
 
 from . import common
@@ -52,11 +51,7 @@ def _body(args) -> int:
     entry = exporter_for(name=args.to)
     tracks = tracks_from_shot(args.input, args.prim_path)
     if args.output == "-":
-        try:
-            sys.stdout.write(to_text(tracks, entry))
-            sys.stdout.flush()
-        except BrokenPipeError:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        common.write_stdout(to_text(tracks, entry))
         return 0
     export(tracks, args.output, entry)
     common.info(args, f"wrote {args.output} ({args.to}): {len(tracks.times)} frames "

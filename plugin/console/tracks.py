@@ -15,9 +15,6 @@ yaw and roll in degrees).
 
 from __future__ import annotations
 
-import os
-import sys
-
 from ..errors import UsageError
 from . import common
 from .shot_options import add_motion_options, living_head_from_args
@@ -94,13 +91,7 @@ def _body(args) -> int:
     tracks = make_tracks(settings, utterance)  # a bad living-head option fails before any line
     common.info(args, f"alphabet: {utterance.meta.get('alphabet_reason', utterance.alphabet)}")
     if args.output == "-":
-        text = to_text(tracks, exporter)
-        try:
-            sys.stdout.write(text)
-            sys.stdout.flush()
-        except BrokenPipeError:
-            # the reader (e.g. `| head`) has what it wanted; stop quietly like other tools
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        common.write_stdout(to_text(tracks, exporter))
         return 0
     export(tracks, args.output, exporter)
     common.info(args, f"wrote {args.output}: {len(tracks.times)} frames "
