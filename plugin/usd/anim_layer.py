@@ -114,6 +114,18 @@ def _key_rows(keys, width: int):
     return zip(np.asarray(codes, dtype=np.float64).tolist(), rows)
 
 
+def export_to(layer: Sdf.Layer, tmp: str | os.PathLike, target: str | os.PathLike) -> None:
+    """Export ``layer`` to the temporary file ``tmp`` of ``target``; USD's own complaints
+    become one write failure naming ``target``."""
+    with held_diagnostics() as usd:
+        try:
+            ok = layer.Export(str(tmp))
+        except Tf.ErrorException as exc:
+            raise write_failure(str(exc), target) from None
+        if not ok:
+            raise write_failure(usd.said(), target)
+
+
 def save_layer(layer: Sdf.Layer, target: str | os.PathLike) -> Path:
     """Export a layer to ``target`` atomically; .usda text or .usdc crate by extension.
 
@@ -124,13 +136,8 @@ def save_layer(layer: Sdf.Layer, target: str | os.PathLike) -> Path:
     if target.suffix.lower() not in LAYER_SUFFIXES:
         raise StageError(f"a USD layer must end in {', '.join(LAYER_SUFFIXES)}", str(target))
     try:
-        with atomic_path(target) as tmp, held_diagnostics() as usd:
-            try:
-                ok = layer.Export(str(tmp))
-            except Tf.ErrorException as exc:
-                raise write_failure(str(exc), target) from None
-            if not ok:
-                raise write_failure(usd.said(), target)
+        with atomic_path(target) as tmp:
+            export_to(layer, tmp, target)
     except StageError:
         raise
     except DivisemeError as exc:

@@ -9,15 +9,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Tf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom
 
 from ..atomic import atomic_path
 from ..database import default_database
 from ..errors import DivisemeError, StageError, describe_os_error
 from ..tracks import Tracks
-from .anim_layer import LAYER_SUFFIXES, build_anim_layer, set_timing
+from .anim_layer import LAYER_SUFFIXES, build_anim_layer, export_to, set_timing
 from .binding import bind_head, used_action_units
-from .diagnostics import held_diagnostics, write_failure
 from .mapping import Mapping
 from .open_stage import open_stage
 from .placement import WORLD, author_character, character_path, copy_head, head_asset
@@ -239,13 +238,7 @@ def _write_pair(pairs) -> None:
             for _, target in pairs:
                 temps.append(stack.enter_context(atomic_path(target)))
             for (lyr, target), tmp in zip(pairs, temps):
-                with held_diagnostics() as usd:
-                    try:
-                        ok = lyr.Export(str(tmp))
-                    except Tf.ErrorException as exc:
-                        raise write_failure(str(exc), target) from None
-                    if not ok:
-                        raise write_failure(usd.said(), target)
+                export_to(lyr, tmp, target)
     except StageError:
         raise
     except DivisemeError as exc:
