@@ -8,6 +8,8 @@ from functools import cache
 LINEAR = "lin_rec709"
 #: sRGB-encoded Rec.709, for 8-bit textures and proxies
 SRGB = "srgb_tx"
+#: Rec.709 encoded with the BT.1886 display's 2.4 gamma: what a movie tagged BT.709 shows
+REC709_DISPLAY = "g24_rec709_tx"
 
 
 @cache

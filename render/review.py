@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import subprocess
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ from diviseme.atomic import atomic_path
 from diviseme.errors import InputError, RenderError
 
 from . import colour, exr
+from .movie import make_movie
 
 BACKDROP = (0.06, 0.06, 0.065)  # linear grey behind the alpha of the beauty
 _FRAME_RE = re.compile(r"^(?P<shot>.+)\.(?P<frame>-?\d{4,})\.exr$")
@@ -99,8 +99,9 @@ def read_speech(stage_path: str | None, fps_hint: Fraction) -> Speech:
     return speech
 
 
-def to_display(path: Path):
-    """The beauty of an EXR over the backdrop, converted to sRGB by OCIO (or $OCIO's view)."""
+def to_display(path: Path, encoding: str = colour.SRGB):
+    """The beauty of an EXR over the backdrop, converted by OCIO from linear Rec.709 to
+    ``encoding`` (sRGB for proxies, gamma 2.4 Rec.709 for the movie), or to $OCIO's view."""
     import OpenImageIO as oiio
 
     src = oiio.ImageBuf(str(path))
@@ -123,7 +124,7 @@ def to_display(path: Path):
     if os.environ.get("OCIO"):
         out = oiio.ImageBufAlgo.ociodisplay(rgb, "", "", fromspace=linear)
     else:
-        out = oiio.ImageBufAlgo.colorconvert(rgb, linear, colour.resolve(colour.SRGB, "sRGB"))
+        out = oiio.ImageBufAlgo.colorconvert(rgb, linear, colour.resolve(encoding, "sRGB"))
     if out.has_error:
         raise RenderError(f"OpenColorIO conversion failed: {out.geterror()}", str(path))
     return out
@@ -171,44 +172,16 @@ def contact_sheet(tiles: list, labels: list[list[str]], columns: int = 8, tile_w
     return sheet
 
 
-def _movie(frames: list[tuple[int, Path]], speech: Speech, target: Path,
-           log: Callable[[str], None]) -> Path:
-    import imageio_ffmpeg
+def _folder(path: Path) -> Path:
+    from diviseme.atomic import make_folders
 
-    fps = float(speech.fps)
-    with tempfile.TemporaryDirectory(prefix=".diviseme-movie-", dir=target.parent) as tmp:
-        listing = Path(tmp) / "frames.txt"
-        lines = []
-        for i, (frame, path) in enumerate(frames):
-            nxt = frames[i + 1][0] if i + 1 < len(frames) else frame + 1
-            lines += [f"file '{path.resolve().as_posix()}'", f"duration {(nxt - frame) / fps:.6f}"]
-        lines.append(f"file '{frames[-1][1].resolve().as_posix()}'")
-        listing.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
-               "-f", "concat", "-safe", "0", "-i", str(listing)]
-        if speech.audio is not None and speech.audio.is_file():
-            offset = (frames[0][0] - speech.audio_start) / fps
-            if offset > 0:
-                cmd += ["-ss", f"{offset:.6f}", "-i", str(speech.audio)]
-            else:
-                cmd += ["-itsoffset", f"{-offset:.6f}", "-i", str(speech.audio)]
-            cmd += ["-map", "0:v", "-map", "1:a", "-c:a", "aac", "-b:a", "160k", "-shortest"]
-        elif speech.audio is not None:
-            log(f"audio {speech.audio} not found; the movie is silent")
-        cmd += ["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-r", f"{fps:.6f}", "-c:v", "libx264",
-                "-pix_fmt", "yuv420p", "-crf", "18", "-preset", "veryfast"]
-        with atomic_path(target) as out:
-            proc = subprocess.run(cmd + [str(out)], capture_output=True, text=True)
-            if proc.returncode != 0:
-                last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
-                raise RenderError(f"ffmpeg could not make the movie: {last}", str(target))
-    return target
+    make_folders(path)
+    return path
 
 
 def make_review(frames_dir: Path, out_dir: Path, fmt: str = "png", movie: bool = True,
                 columns: int = 8, log: Callable[[str], None] | None = None) -> Review:
     """Proxies, contact sheet and movie for every shot found in ``frames_dir``."""
-    import OpenImageIO as oiio
 
     log = log or (lambda msg: None)
     shots = find_shots(Path(frames_dir))
@@ -227,27 +200,25 @@ def make_review(frames_dir: Path, out_dir: Path, fmt: str = "png", movie: bool =
         fps = Fraction(int(fps_value[0]), int(fps_value[1])) if fps_value is not None else \
             Fraction(24)
         speech = read_speech(header.get("stage"), fps)
-        tiles, labels, labelled = [], [], []
-        for frame, path in frames:
-            disp = to_display(path)
-            review.proxies.append(_write(disp, out_dir / f"{shot}.{frame:04d}.{fmt}"))
-            phoneme = speech.phoneme_at(frame)
-            tiles.append(disp)
-            labels.append([str(frame), f"/{phoneme}/" if phoneme else ""])
+        with tempfile.TemporaryDirectory(prefix=".diviseme-burnt-", dir=_folder(out_dir)) as tmp:
+            tiles, labels, pictures = [], [], []
+            for frame, path in frames:
+                disp = to_display(path)
+                review.proxies.append(_write(disp, out_dir / f"{shot}.{frame:04d}.{fmt}"))
+                phoneme = speech.phoneme_at(frame)
+                tiles.append(disp)
+                labels.append([str(frame), f"/{phoneme}/" if phoneme else ""])
+                if movie:  # the movie's own encoding, labelled with the frame and phoneme
+                    burnt = to_display(path, colour.REC709_DISPLAY)
+                    _label(burnt, [f"{shot}  {frame}  {('/' + phoneme + '/') if phoneme else ''}"],
+                           max(12, burnt.spec().height // 24))
+                    pictures.append((frame, _write(burnt, Path(tmp) / f"{shot}.{frame:04d}.png")))
+            sheet = contact_sheet(tiles, labels, columns)
+            review.contact_sheet = _write(sheet, out_dir / f"{shot}.contact.{fmt}")
+            log(f"{len(frames)} proxies and a contact sheet for {shot} in {out_dir}")
             if movie:
-                burnt = oiio.ImageBuf(disp.spec())
-                oiio.ImageBufAlgo.paste(burnt, 0, 0, 0, 0, disp)
-                _label(burnt, [f"{shot}  {frame}  {('/' + phoneme + '/') if phoneme else ''}"],
-                       max(12, disp.spec().height // 24))
-                labelled.append((frame, burnt))
-        sheet = contact_sheet(tiles, labels, columns)
-        review.contact_sheet = _write(sheet, out_dir / f"{shot}.contact.{fmt}")
-        log(f"{len(frames)} proxies and a contact sheet for {shot} in {out_dir}")
-        if movie:
-            with tempfile.TemporaryDirectory(prefix=".diviseme-burnt-", dir=out_dir) as tmp:
-                burnt_paths = [(f, _write(b, Path(tmp) / f"{shot}.{f:04d}.png"))
-                               for f, b in labelled]
-                review.movie = _movie(burnt_paths, speech, out_dir / f"{shot}.mp4", log)
-            log(f"movie {review.movie}" + (" with sound" if speech.audio else " (no audio)"))
+                review.movie = make_movie(pictures, speech.fps, out_dir / f"{shot}.mp4",
+                                          speech.audio, speech.audio_start, log)
+                log(f"movie {review.movie}" + (" with sound" if speech.audio else " (no audio)"))
     return review
 

@@ -17,6 +17,7 @@ from diviseme.batch.openjd import MAX_RANGE, chunks, frame_text, job_template
 from diviseme.batch.row import Options, frame_range
 from diviseme.batch.runner import run_batch
 from diviseme.console import main as cli
+from diviseme.render.movie import probe, timecode
 
 BIN = Path(sys.executable).parent
 OPENJD = shutil.which("openjd", path=str(BIN)) or shutil.which("openjd")
@@ -125,7 +126,12 @@ def test_when_whole_job_runs_in_openjd_then_frames_and_movie_equal_the_batch(tmp
     assert [n for n in farm if n.startswith("renders/")] == [
         n for n in farm if n.startswith("renders/") and n.endswith((".1001.exr", ".1002.exr"))]
     assert len([n for n in farm if n.startswith("renders/")]) == 2
-    assert any(n.startswith("review/") and n.endswith(".mp4") for n in farm)
+    movies = [n for n in farm if n.startswith("review/") and n.endswith(".mp4")]
+    assert len(movies) == 1
+    info = probe(folder / "farm/out/line_0000" / movies[0])
+    assert info.frames == 2 and info.timecode == timecode(1001, info.fps)
+    assert info.audio_seconds is None or info.audio_seconds == pytest.approx(2 / info.fps,
+                                                                             abs=1e-3)
     for name in farm:
         if name.endswith(".exr"):
             _same_frame(folder / "farm/out/line_0000" / name, folder / "batch/out/line_0000" / name)

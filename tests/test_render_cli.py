@@ -11,6 +11,7 @@ from render_fixtures import build_head_stage
 
 from diviseme.console import main
 from diviseme.render import exr
+from diviseme.render.movie import probe as movie_info
 
 pytestmark = pytest.mark.slow
 
@@ -105,6 +106,10 @@ def test_preview_makes_proxies_a_contact_sheet_and_a_movie_with_sound(shot, tmp_
     probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(review / "ball.mp4")],
                            capture_output=True, text=True)
     assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr
+    movie = movie_info(review / "ball.mp4")
+    assert movie.frames == len(list(out.glob("ball.*.exr"))) == 4
+    assert movie.timecode == "00:00:41:17" and movie.audio_seconds == pytest.approx(4 / 24,
+                                                                                    abs=1e-3)
     assert not [p for p in review.iterdir() if p.name.startswith(".")]
 
 

@@ -4,7 +4,8 @@ Reads FRAMES/<shot>.<frame>.exr, converts the linear beauty to sRGB through Open
 OpenColorIO support (its built-in config offline; a studio config from $OCIO when set, using
 that config's default display and view), writes OUT/<shot>.<frame>.png proxies, a contact
 sheet with frame numbers and phonemes burnt in (phonemes from the stage named in the EXR
-header), and OUT/<shot>.mp4, H.264 with the shot's audio muxed in.
+header), and OUT/<shot>.mp4: H.264 with one picture per frame at the shot's rate, the
+shot's audio cut or padded to the frame range, a timecode from the first frame, BT.709 tags.
 
 example: diviseme preview renders/ -o review/
 """
