@@ -39,17 +39,44 @@ def find_camera(stage: Usd.Stage, path: str | None) -> UsdGeom.Camera | None:
     return None
 
 
-def usd_view(camera: UsdGeom.Camera, time: Usd.TimeCode, to_render: np.ndarray) -> View:
-    """The camera's pose, horizontal field of view and clipping in render space."""
+#: UsdRenderSettings' aspectRatioConformPolicy values this renderer follows
+CONFORM_POLICIES = ("expandAperture", "cropAperture", "adjustApertureWidth",
+                    "adjustApertureHeight")
+
+
+def conformed_width(h_aperture: float, v_aperture: float, aspect: float,
+                    policy: str = "expandAperture") -> float:
+    """The horizontal aperture that gives an image of ``aspect`` (width / height), as
+    UsdRenderSettings' aspectRatioConformPolicy says: expandAperture (USD's default) widens
+    or heightens the gate so all of it stays in the picture, cropAperture cuts it, the
+    adjust policies keep one side and follow the image with the other."""
+    gate = h_aperture / v_aperture
+    if policy == "adjustApertureWidth":
+        return v_aperture * aspect
+    if policy == "adjustApertureHeight":
+        return h_aperture
+    wider = aspect > gate
+    if policy == "cropAperture":
+        return h_aperture if wider else v_aperture * aspect
+    return v_aperture * aspect if wider else h_aperture
+
+
+def usd_view(camera: UsdGeom.Camera, time: Usd.TimeCode, to_render: np.ndarray,
+             aspect: float | None = None, conform: str = "expandAperture") -> View:
+    """The camera's pose, horizontal field of view (its gate conformed to the image's
+    ``aspect``) and clipping in render space."""
     world = np.array(camera.ComputeLocalToWorldTransform(time)).reshape(4, 4) @ to_render
     origin = world[3, :3]
     forward = -world[2, :3] / np.linalg.norm(world[2, :3])
     up = world[1, :3] / np.linalg.norm(world[1, :3])
     focal = float(camera.GetFocalLengthAttr().Get(time))
     aperture = float(camera.GetHorizontalApertureAttr().Get(time))
-    if focal <= 0 or aperture <= 0:
-        raise StageError(f"focal length {focal} and horizontal aperture {aperture} must be "
+    vertical = float(camera.GetVerticalApertureAttr().Get(time))
+    if focal <= 0 or aperture <= 0 or vertical <= 0:
+        raise StageError(f"focal length {focal} and apertures {aperture} x {vertical} must be "
                          "positive", str(camera.GetPath()))
+    if aspect is not None:
+        aperture = conformed_width(aperture, vertical, aspect, conform)
     near, far = camera.GetClippingRangeAttr().Get(time)
     scale = float(np.linalg.norm(to_render[0, :3]))  # stage units -> metres
     return View(origin, origin + forward, up, math.degrees(2 * math.atan(aperture / (2 * focal))),

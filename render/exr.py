@@ -15,9 +15,12 @@ from diviseme.errors import RenderError
 COMPRESSION = {"zip": OpenEXR.ZIP_COMPRESSION, "dwaa": OpenEXR.DWAA_COMPRESSION,
                "piz": OpenEXR.PIZ_COMPRESSION, "none": OpenEXR.NO_COMPRESSION}
 #: channels every complete frame has (OpenEXR sorts them by name on disk)
-REQUIRED = ("R", "G", "B", "A", "depth.Z", "normal.X", "normal.Y", "normal.Z",
+REQUIRED = ("R", "G", "B", "A", "depth.Z", "N.X", "N.Y", "N.Z",
             "albedo.R", "albedo.G", "albedo.B")
 PREFIX = "diviseme/"
+#: the attributes OpenEXR defines (ImfStandardAttributes.h), written under their own names
+STANDARD = ("framesPerSecond", "owner", "comments", "chromaticities", "colorInteropID",
+            "worldToCamera", "worldToNDC", "software", "capDate", "utcOffset")
 
 
 def frame_path(folder: str | os.PathLike, shot: str, frame: int) -> Path:
@@ -29,7 +32,7 @@ def _header_value(value):
         return (value.numerator, value.denominator)
     if isinstance(value, bool):
         return int(value)
-    if isinstance(value, (int, float, str)):
+    if isinstance(value, (int, float, str, tuple, np.ndarray)):
         return value
     return str(value)
 
@@ -37,19 +40,22 @@ def _header_value(value):
 def write_frame(target: str | os.PathLike, layers: dict[str, np.ndarray],
                 metadata: dict, compression: str = "zip") -> Path:
     """Write one frame atomically. ``layers``: 'RGBA' (H, W, 4), 'depth' (H, W),
-    'normal' (H, W, 3), 'albedo' (H, W, 3) and, for a denoised frame, optionally 'raw'
-    (H, W, 4): the undenoised beauty; metadata keys go under ``diviseme/``."""
+    'normal' (H, W, 3, written as N.XYZ), 'albedo' (H, W, 3) and, for a denoised frame,
+    optionally 'raw' (H, W, 4): the undenoised beauty; metadata keys go under
+    ``diviseme/`` except OpenEXR's standard attributes (exr_header.STANDARD)."""
     rgba = np.ascontiguousarray(layers["RGBA"], dtype=np.float16)
     channels = {"RGBA": rgba, "depth.Z": np.ascontiguousarray(layers["depth"], np.float32)}
-    for layer, names in (("normal", "XYZ"), ("albedo", "RGB"), ("raw", "RGBA")):
+    # N is the name compositors (Nuke, Houdini, Blender's passes) look for normals by
+    for layer, name, names in (("normal", "N", "XYZ"), ("albedo", "albedo", "RGB"),
+                               ("raw", "raw", "RGBA")):
         if layer not in layers:
             continue
         data = layers[layer]
         for i, c in enumerate(names):
-            channels[f"{layer}.{c}"] = np.ascontiguousarray(data[:, :, i], dtype=np.float16)
+            channels[f"{name}.{c}"] = np.ascontiguousarray(data[:, :, i], dtype=np.float16)
     header = {"compression": COMPRESSION[compression], "type": OpenEXR.scanlineimage}
     for key, value in metadata.items():
-        name = key if key in ("framesPerSecond", "owner", "comments") else PREFIX + key
+        name = key if key in STANDARD else PREFIX + key
         header[name] = _header_value(value)
     try:
         with atomic_path(target) as tmp:

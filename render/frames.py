@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from diviseme import __version__
 from diviseme.errors import DivisemeError, InputError, RenderError
 from diviseme.framerate import format_fps
 
-from . import exr
+from . import colorspace, exr, exr_header
 from .overlap import FrameWriter
+from .patterns import output_pattern
 from .variants import Choice, activate
 
 
@@ -31,6 +33,8 @@ class Settings:
     camera: str | None = None
     denoise: bool = False
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's ``raw`` layer
+    colorspace: str | None = None  # colorspaces.json's name; None: its default, lin_rec709
+    conform: str = "expandAperture"  # UsdRenderSettings' aspectRatioConformPolicy
 
 
 @dataclass
@@ -90,15 +94,17 @@ def check_writable(folder: Path) -> None:
         remove_empty(made)
 
 
-def _depth_to_z(distance: np.ndarray, fov_x_deg: float) -> np.ndarray:
-    """Mitsuba's depth AOV is ray distance; EXR depth is camera-space Z."""
+def _depth_to_z(distance: np.ndarray, fov_x_deg: float, near: float) -> np.ndarray:
+    """Mitsuba's depth AOV is the ray's distance from where it starts, on the near clipping
+    plane (Mitsuba 3's perspective sensor moves the ray origin there); EXR depth is
+    camera-space Z from the eye: distance times the ray's cosine, plus the near distance."""
     h, w = distance.shape
     tx = math.tan(math.radians(fov_x_deg) / 2)
     ty = tx * h / w
     x = ((np.arange(w) + 0.5) / w * 2 - 1) * tx
     y = ((np.arange(h) + 0.5) / h * 2 - 1) * ty
     cos = 1.0 / np.sqrt(1.0 + x[None, :] ** 2 + y[:, None] ** 2)
-    return (distance * cos).astype(np.float32)
+    return np.where(distance > 0, distance * cos + near, 0.0).astype(np.float32)
 
 
 class FrameRenderer:
@@ -119,7 +125,11 @@ class FrameRenderer:
             dr.kernel_history()  # start from an empty history
         t = time.perf_counter()
         self.shot = ShotScene(stage_path, settings.width, settings.height, settings.spp,
-                              settings.camera, warn, stage=stage)
+                              settings.camera, warn, stage=stage, conform=settings.conform)
+        self.space = colorspace.resolve(settings.colorspace)
+        self.standard = exr_header.standard_attributes(
+            self.shot.view, self.shot.to_render, settings.width, settings.height, self.space,
+            f"diviseme {__version__}", exr_header.cap_date())
         self.denoiser = None
         if settings.denoise:
             from .denoise import for_render
@@ -137,7 +147,8 @@ class FrameRenderer:
                                  spp=self.settings.spp), dtype=np.float32)
         stats = KernelStats.collect(self.jit)
         # Channels: R G B A, then the aov integrator's depth, normal XYZ, albedo RGB.
-        layers = {"RGBA": img[:, :, 0:4], "depth": _depth_to_z(img[:, :, 4], self.shot.view.fov_x_deg),
+        layers = {"RGBA": img[:, :, 0:4], "depth": _depth_to_z(img[:, :, 4], self.shot.view.fov_x_deg,
+                                     self.shot.view.near),
                   "normal": img[:, :, 5:8], "albedo": img[:, :, 8:11]}
         if self.denoiser is not None:
             from .denoise import denoise_layers
@@ -145,17 +156,23 @@ class FrameRenderer:
             t = time.perf_counter()
             layers = denoise_layers(layers, self.denoiser, self.settings.keep_raw)
             self.denoise_seconds = time.perf_counter() - t
+        for name in ("RGBA", "raw", "albedo"):  # colour, not data: depth and normals stay
+            if name in layers:
+                converted = layers[name].copy()
+                converted[..., :3] = self.space.convert(layers[name][..., :3])
+                layers[name] = converted
         return layers, stats
 
     def metadata(self, frame: float, stats: KernelStats, seconds: float) -> dict:
         shot = self.shot
         meta = {
+            **self.standard,
             "stage": str(shot.path), "shot": shot.name, "frame": int(frame),
             "timeCode": float(frame), "framesPerSecond": shot.fps, "fps": format_fps(shot.fps),
             "variant": self.choice.variant, "spp": self.settings.spp, "seed": self.settings.seed,
             "denoised": self.denoiser is not None,
             "camera": shot.view.source, "lights": shot.light_source,
-            "colorSpace": "lin_rec709 (Mitsuba rgb, scene-referred)",
+            "colorSpace": f"{self.space.ocio} ({self.space.description})",
             "depthUnits": "metres, camera-space Z; 0 where nothing was hit",
             "renderSeconds": round(seconds, 4),
             "jitKernels": stats.launched, "jitKernelsCompiled": stats.compiled,
@@ -215,7 +232,8 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
                   settings: Settings, choice: Choice, resume: bool = False, quiet: bool = False,
                   log: Callable[[str], None] | None = None, stage=None,
                   progress_stream=None) -> Result:
-    """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``.
+    """Render ``frames`` of a shot stage to ``out_dir/<shot>.<frame>.exr``, or to the frame
+    pattern ``out_dir`` is (``renders/say.####.exr``: render/patterns.py).
 
     ``stage`` is the stage already open (opened here when None); progress goes to
     ``progress_stream`` (None: nowhere), status lines to ``log``.
@@ -227,17 +245,17 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
     stage = stage if stage is not None else open_stage(stage_path)
     check_frames(frames, stage.GetStartTimeCode(), stage.GetEndTimeCode(),
                  stage.HasAuthoredTimeCodeRange())
-    out_dir = Path(out_dir)
-    check_writable(out_dir)
     shot = shot_name(stage_path)
+    pattern = output_pattern(out_dir, shot)
+    check_writable(pattern.folder)
     todo, skipped = [], []
     for f in frames:
-        path = exr.frame_path(out_dir, shot, f)
+        path = pattern.path(f)
         if resume and exr.is_complete(path) and _same_size(path, settings):
             skipped.append(path)
         else:
             todo.append(f)
-            for stale in out_dir.glob(f".{path.stem}.*.tmp.exr"):  # left by a killed render
+            for stale in pattern.folder.glob(f".{path.stem}.*.tmp.exr"):  # a killed render's
                 stale.unlink(missing_ok=True)
     result = Result([], skipped, choice.variant)
     if skipped:
@@ -261,7 +279,7 @@ def render_frames(stage_path: str | os.PathLike, out_dir: str | os.PathLike, fra
             if renderer.denoiser is not None:
                 note += f", denoised in {renderer.denoise_seconds:.2f} s"
 
-            target = exr.frame_path(out_dir, shot, f)
+            target = pattern.path(f)
 
             def write(target=target, layers=layers, meta=meta):
                 return exr.write_frame(target, layers, meta, settings.compression)

@@ -16,11 +16,12 @@ import numpy as np
 from diviseme.atomic import atomic_path
 from diviseme.errors import InputError, RenderError
 
-from . import colour, exr
+from . import colorspace, colour, exr
 from .movie import make_movie
 
 BACKDROP = (0.06, 0.06, 0.065)  # linear grey behind the alpha of the beauty
-_FRAME_RE = re.compile(r"^(?P<shot>.+)\.(?P<frame>-?\d{4,})\.exr$")
+_INNER_FRAME = re.compile(r"^(?P<head>.*?)(?P<frame>-?\d+)(?P<tail>[._][^\d]*\.exr)$",
+                          re.IGNORECASE)
 
 
 @dataclass
@@ -51,14 +52,28 @@ class Review:
 
 
 def find_shots(folder: Path) -> dict[str, list[tuple[int, Path]]]:
-    """EXR frames in ``folder`` grouped by shot name, sorted by frame."""
+    """EXR frame sequences in ``folder`` (as fileseq finds them: ``say.1001.exr``,
+    ``say_1001_beauty.exr``), by shot name, sorted by frame."""
+    import fileseq
+
     if not folder.is_dir():
         raise InputError("not a folder of rendered frames", str(folder))
     shots: dict[str, list[tuple[int, Path]]] = {}
-    for path in folder.iterdir():
-        m = _FRAME_RE.match(path.name)
-        if m and not path.name.startswith("."):
-            shots.setdefault(m["shot"], []).append((int(m["frame"]), path))
+    for seq in fileseq.findSequencesOnDisk(str(folder), pad_style=fileseq.PAD_STYLE_HASH1):
+        if seq.basename().startswith(".") or not seq.extension().lower().endswith(".exr"):
+            continue  # a temporary, not an EXR
+        if seq.padding():
+            name = seq.basename().rstrip("._-") or "frames"
+            shots.setdefault(name, []).extend((int(f), Path(seq.frame(f)))
+                                              for f in seq.frameSet())
+            continue
+        # fileseq reads a frame number only just before the extension; say_1001_beauty.exr
+        # (a pattern render -o accepts) has it before a suffix, so read the last digits here
+        for path in seq:
+            m = _INNER_FRAME.match(Path(path).name)
+            if m:
+                name = m["head"].rstrip("._-") or "frames"
+                shots.setdefault(name, []).append((int(m["frame"]), Path(path)))
     if not shots:
         raise InputError("no frames named <shot>.<frame>.exr here; render some with "
                          "'diviseme render STAGE -o FOLDER'", str(folder))
@@ -100,8 +115,9 @@ def read_speech(stage_path: str | None, fps_hint: Fraction) -> Speech:
 
 
 def to_display(path: Path, encoding: str = colour.SRGB):
-    """The beauty of an EXR over the backdrop, converted by OCIO from linear Rec.709 to
-    ``encoding`` (sRGB for proxies, gamma 2.4 Rec.709 for the movie), or to $OCIO's view."""
+    """The beauty of an EXR over the backdrop, converted by OCIO from the frame's colour space
+    (its colorInteropID) to ``encoding`` (sRGB for proxies, gamma 2.4 Rec.709 for the movie),
+    or to $OCIO's display view."""
     import OpenImageIO as oiio
 
     src = oiio.ImageBuf(str(path))
@@ -120,7 +136,7 @@ def to_display(path: Path, encoding: str = colour.SRGB):
     oiio.ImageBufAlgo.fill(back, (*BACKDROP, 1.0))
     comp = oiio.ImageBufAlgo.over(rgba, back)
     rgb = oiio.ImageBufAlgo.channels(comp, (0, 1, 2))
-    linear = colour.resolve(colour.LINEAR, "scene_linear")
+    linear = colour.resolve(colorspace.of_header(exr.read_header(path)).ocio, "scene_linear")
     if os.environ.get("OCIO"):
         out = oiio.ImageBufAlgo.ociodisplay(rgb, "", "", fromspace=linear)
     else:

@@ -83,7 +83,7 @@ class ShotScene:
 
     def __init__(self, stage_path: str | os.PathLike, width: int, height: int, spp: int,
                  camera: str | None = None, warn: Callable[[str], None] | None = None,
-                 stage: Usd.Stage | None = None):
+                 stage: Usd.Stage | None = None, conform: str = "expandAperture"):
         import mitsuba as mi
 
         self.warn = warn or (lambda msg: warnings.warn(msg, stacklevel=2))
@@ -135,7 +135,8 @@ class ShotScene:
             scene[item.key] = m
             self._mi_meshes[item.key] = m
         cam = find_camera(stage, camera)
-        self.view: View = (usd_view(cam, t0, self.to_render) if cam is not None
+        self.view: View = (usd_view(cam, t0, self.to_render, width / height, conform)
+                           if cam is not None
                            else framing_view(lo, hi, width / height))
         scene["sensor"] = sensor_dict(self.view, width, height, spp)
         lights = usd_emitters(stage, t0, self.to_render, self.warn)

@@ -138,13 +138,13 @@ def test_atomic_outputs_get_ordinary_permissions(tmp_path):
     assert stat.S_IMODE(path.stat().st_mode) == 0o644
 
 
-@pytest.mark.parametrize("pattern", ["say.####.exr", "say.%04d.exr", "frame.exr"])
-def test_when_render_is_given_a_frame_pattern_then_it_is_refused_rather_than_made_a_folder(
-        tmp_path, capsys, pattern):
+@pytest.mark.parametrize("name", ["frame.exr", "frame.1-10#.exr"])
+def test_when_render_is_given_a_file_name_without_a_frame_token_then_it_is_refused(
+        tmp_path, capsys, name):
     from diviseme.console import main
 
-    target = tmp_path / "renders" / pattern
+    target = tmp_path / "renders" / name
     assert main(["render", "shot.usda", "-o", str(target)]) == 1
     err = capsys.readouterr().err
-    assert "-o is the folder the frames go in" in err and str(tmp_path / "renders") in err
+    assert f"-o {target}" in err and "name.####.exr" in err and "or a folder" in err
     assert not (tmp_path / "renders").exists()

@@ -203,7 +203,20 @@ def test_when_frames_are_given_then_they_are_a_job_parameter_expanded_by_openjd(
                                                     "range": "{{Param.Frames}}"}
     args = render["script"]["actions"]["onRun"]["args"]
     assert args[4:] == ["--frames", "{{Task.Param.Frame}}", "--quiet", "--resolution",
-                        "{{Param.Resolution}}", "--spp", "{{Param.Spp}}"]
+                        "{{Param.Resolution}}", "--quality", "{{Param.Quality}}", "--spp",
+                        "{{Param.Spp}}"]
+    assert params["Quality"]["allowedValues"] == ["none", "draft", "review", "final"]
+    assert params["Quality"]["default"] == "none"  # as diviseme render without --quality
+    assert params["Quality"]["userInterface"]["control"] == "DROPDOWN_LIST"
+
+
+def test_when_a_quality_is_given_then_spp_is_left_to_the_preset(tmp_path, head):
+    manifest = read_manifest(phoneme_manifest(tmp_path, 1, seconds=(1.0, 1.0), head=head))
+    template = job_template(manifest, tmp_path / "job.yaml", tmp_path / "out", render=True,
+                            quality="review")
+    params = {p["name"]: p for p in template["parameterDefinitions"]}
+    assert (params["Quality"]["default"], params["Spp"]["default"]) == ("review", 0)
+    assert params["Spp"]["minValue"] == 0
 
 
 def test_when_frames_fall_outside_a_shot_then_the_template_is_refused_naming_it(
@@ -222,8 +235,9 @@ def test_when_frames_fall_outside_a_shot_then_the_template_is_refused_naming_it(
 @pytest.mark.slow
 def test_when_a_bundle_runs_with_overridden_parameters_then_the_frames_follow_them(
         tmp_path, head):
-    """openjd check on the bundle's template, then a run with Frames, Resolution, Spp and
-    OutDir given at submission, not as written."""
+    """openjd check on the bundle's template, then a run with Frames, Resolution, Quality,
+    Spp and OutDir given at submission, not as written: the draft preset with Spp 0 renders
+    at the preset's 4 spp, denoised, although the template was written for 16 spp."""
     folder = tmp_path / "job"
     manifest = phoneme_manifest(folder, 1, head=head)
     bundle = tmp_path / "bundle"
@@ -245,7 +259,7 @@ def test_when_a_bundle_runs_with_overridden_parameters_then_the_frames_follow_th
     done = _openjd("run", bundle / "template.yaml", "--step", "render", "--run-dependencies",
                    "-p", f"Diviseme={DIVISEME}", "-p", f"Manifest={manifest.resolve()}",
                    "-p", f"OutDir={out}", "-p", "Frames=1002-1003", "-p", "Resolution=32x24",
-                   "-p", "Spp=1")
+                   "-p", "Quality=draft", "-p", "Spp=0")
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     renders = sorted((out / "line_0000" / "renders").glob("*.exr"))
     assert [p.name.split(".")[-2] for p in renders] == ["1002", "1003"]
@@ -254,4 +268,5 @@ def test_when_a_bundle_runs_with_overridden_parameters_then_the_frames_follow_th
     header = read_header(renders[0])
     lo, hi = header["dataWindow"]
     assert (hi[0] - lo[0] + 1, hi[1] - lo[1] + 1) == (32, 24)
+    assert header["spp"] == 4 and header["denoised"] == 1
     assert not (folder / "written").exists()

@@ -10,12 +10,19 @@ import OpenEXR
 import pytest
 from render_fixtures import build_head_stage
 
+from diviseme.render import exr
 from diviseme.render.frames import FrameRenderer, Settings
 from diviseme.render.variants import choose
 
 pytestmark = pytest.mark.slow
 
 ARGS = ["--frames", "1002", "--resolution", "96x72", "--spp", "1", "--quiet"]
+
+
+@pytest.fixture(autouse=True)
+def fixed_date(monkeypatch):
+    """Frames carry the render's date (capDate); a fixed SOURCE_DATE_EPOCH makes it repeat."""
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1765800000")
 
 
 def _pixels(path) -> dict[str, np.ndarray]:
@@ -37,12 +44,14 @@ def test_two_renders_at_once_write_the_same_pixels_as_one_alone(tmp_path):
         for proc in pair:
             assert proc.wait(timeout=300) == 0, proc.stderr.read()
     want = _pixels(tmp_path / "alone" / "ball.1002.exr")
-    assert set(want) >= {"RGBA", "depth.Z", "normal.X", "albedo"}
+    assert set(want) >= {"RGBA", "depth.Z", "N.X", "albedo"}
     for trial in range(2):
         for i in range(2):
             got = _pixels(tmp_path / f"pair{trial}-{i}" / "ball.1002.exr")
             for name, pixels in want.items():
                 assert np.array_equal(got[name], pixels), (trial, i, name)
+            assert exr.read_header(tmp_path / f"pair{trial}-{i}" / "ball.1002.exr")[
+                "capDate"] == "2025:12:15 12:00:00"
 
 
 def test_a_frame_renders_bit_for_bit_the_same_after_other_frames(tmp_path):

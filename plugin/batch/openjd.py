@@ -13,7 +13,8 @@ from .row import frame_range, generate_hash, read_record
 SPEC = "jobtemplate-2023-09"
 #: diviseme render's own defaults, the Resolution and Spp parameters' when none is given
 DEFAULT_RESOLUTION = "640x480"
-DEFAULT_SPP = 64
+#: the Quality parameter's values: render's presets, and none for no preset
+QUALITIES = ("none", "draft", "review", "final")
 #: OpenJD refuses a list-form task parameter range longer than this
 MAX_RANGE = 1024
 
@@ -113,10 +114,11 @@ def _named(base: str, count: int, index: int) -> str:
 def job_template(manifest: Manifest, template_path: Path, outdir: Path, *, render: bool = False,
                  frames: str | None = None, chunk: int = 10, generate_tasks: int = 1,
                  batch_args: list[str] | None = None, render_args: list[str] | None = None,
-                 resolution: str | None = None, spp: int | None = None) -> dict:
+                 resolution: str | None = None, spp: int | None = None,
+                 quality: str | None = None) -> dict:
     """The job template as a dict, ready for YAML; PATH defaults relative to the template.
 
-    Resolution, Spp, OutDir (and, with ``frames``, Frames) are job parameters with
+    Resolution, Quality, Spp, OutDir (and, with ``frames``, Frames) are job parameters with
     userInterface hints, so they can be changed at submission. With ``frames`` the render
     step's Frame is an INT task parameter over the range expression {{Param.Frames}}, one
     frame a task; without it each shot's own range is chunked now.
@@ -155,10 +157,18 @@ def job_template(manifest: Manifest, template_path: Path, outdir: Path, *, rende
             {"name": "Resolution", "type": "STRING", "default": resolution or DEFAULT_RESOLUTION,
              "minLength": 3, "description": "render WIDTHxHEIGHT",
              **_ui("LINE_EDIT", "Resolution (WIDTHxHEIGHT)")},
-            {"name": "Spp", "type": "INT", "default": int(spp or DEFAULT_SPP), "minValue": 1,
-             "description": "render samples per pixel", **_ui("SPIN_BOX", "Samples per pixel")},
+            {"name": "Quality", "type": "STRING", "default": quality or "none",
+             "allowedValues": list(QUALITIES),
+             "description": "render quality preset (render/quality.json): samples and "
+                            "denoising; none: 64 spp undenoised unless Spp says",
+             **_ui("DROPDOWN_LIST", "Quality preset")},
+            # OpenJD has no optional parameter, so 0 stands for "not given": the preset's
+            {"name": "Spp", "type": "INT", "default": int(spp or 0), "minValue": 0,
+             "description": "render samples per pixel; 0: the quality preset's (64 with none)",
+             **_ui("SPIN_BOX", "Samples per pixel (0: the preset's)")},
         ]
-        size = ["--resolution", "{{Param.Resolution}}", "--spp", "{{Param.Spp}}"]
+        size = ["--resolution", "{{Param.Resolution}}", "--quality", "{{Param.Quality}}",
+                "--spp", "{{Param.Spp}}"]
         pairs = render_tasks(manifest, frames, chunk, outdir)
         if frames:
             params.append({"name": "Frames", "type": "STRING",

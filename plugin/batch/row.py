@@ -35,13 +35,16 @@ class Options:
     frames: str | None = None  # None: every frame of the shot
     validate: bool = False
     resolution: str | None = None  # None: diviseme render's own default
-    spp: int | None = None
+    spp: int | None = None  # None: the preset's (64 without one)
+    quality: str | None = None  # draft, review or final (render/quality.json); None: none
 
     def render_args(self) -> list[str]:
         """What ``diviseme render`` is given beyond the stage, output and frames."""
         out = []
         if self.resolution:
             out += ["--resolution", self.resolution]
+        if self.quality:
+            out += ["--quality", self.quality]
         if self.spp:
             out += ["--spp", str(self.spp)]
         return out
@@ -50,8 +53,12 @@ class Options:
         """The pipeline.RenderSettings these options give (the renderer's defaults otherwise)."""
         from ..pipeline import RenderSettings, parse_resolution
 
-        size = parse_resolution(self.resolution) if self.resolution else (640, 480)
-        return RenderSettings(*size, spp=self.spp or RenderSettings.spp)
+        # no size: the stage's UsdRenderSettings, else the renderer's 640x480
+        size = parse_resolution(self.resolution) if self.resolution else (None, None)
+        from ..render.quality import sample_settings
+
+        spp, denoise = sample_settings(self.quality, self.spp, None)
+        return RenderSettings(*size, spp=spp, denoise=denoise)
 
 
 def file_digest(path: Path) -> str:

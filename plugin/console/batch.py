@@ -45,6 +45,9 @@ def build_parser():
     p.add_argument("--frames", default=None,
                    help="frames to render, e.g. 1001-1024 (default: each shot's own range)")
     p.add_argument("--resolution", default=None, help="render WIDTHxHEIGHT (diviseme render's default)")
+    p.add_argument("--quality", choices=["draft", "review", "final"], default=None,
+                   help="render quality preset (samples and denoising); --spp overrides its "
+                        "samples")
     p.add_argument("--spp", type=int, default=None, help="render samples per pixel")
     p.add_argument("--validate", action="store_true", help="check each shot stage; errors fail the row")
     p.add_argument("--dry-run", action="store_true", help="list what would run and what is skipped")
@@ -108,11 +111,11 @@ def body(args) -> int:
         parse_frame_range(args.frames)
     shard = parse_shard(args.shard)
     manifest = read_manifest(args.manifest, row_defaults(args))
-    if (args.resolution or args.spp is not None) and not args.render:
-        raise UsageError("--resolution and --spp need --render")
+    if (args.resolution or args.spp is not None or args.quality) and not args.render:
+        raise UsageError("--resolution, --spp and --quality need --render")
     check_size(args.resolution, args.spp)
     options = Options(render=args.render, frames=args.frames, validate=args.validate,
-                      resolution=args.resolution, spp=args.spp)
+                      resolution=args.resolution, spp=args.spp, quality=args.quality)
     outdir = Path(args.output).resolve()
     if args.dry_run:
         return _dry_run(plan(select(manifest, shard), outdir, options, args.force), args)

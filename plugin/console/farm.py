@@ -40,7 +40,12 @@ def build_parser():
     p.add_argument("--frames", default=None,
                    help="frames to render for every shot (default: each shot's own range)")
     p.add_argument("--resolution", default=None, help="render WIDTHxHEIGHT (diviseme render's default)")
-    p.add_argument("--spp", type=int, default=None, help="render samples per pixel")
+    p.add_argument("--spp", type=int, default=None,
+                   help="render samples per pixel (default: the quality preset's); the Spp job "
+                        "parameter, 0 there meaning the preset's")
+    p.add_argument("--quality", choices=["none", "draft", "review", "final"], default=None,
+                   help="render quality preset, the Quality job parameter (default: none, "
+                        "64 spp undenoised as diviseme render without --quality)")
     p.add_argument("--generate-tasks", type=int, default=1,
                    help="split the generate step into this many tasks (--shard I/K)")
     p.add_argument("--validate", action="store_true", help="validate each shot in the generate step")
@@ -69,7 +74,7 @@ def body(args) -> int:
     extra = default_args(defaults) + (["--validate"] if args.validate else [])
     template = job_template(manifest, out, outdir, render=args.render, frames=args.frames,
                             chunk=args.chunk, generate_tasks=args.generate_tasks, batch_args=extra,
-                            resolution=args.resolution, spp=args.spp)
+                            resolution=args.resolution, spp=args.spp, quality=args.quality)
     if args.bundle:
         from ..batch.openjd import job_bundle
 

@@ -3,8 +3,10 @@
 Builds the Mitsuba scene once from the stage (meshes posed per frame from the UsdSkel
 blendshape weights, the stage's camera or a framing camera, its UsdLux lights or a
 three-point rig, UsdPreviewSurface materials) and writes OUT/<shot>.<frame>.exr: half-float
-RGBA beauty in linear light plus depth, normal and albedo layers, with the stage, time code,
-fps, variant, spp and that frame's AU weights in the header. Each frame is written
+RGBA beauty in linear light plus depth, N (normals) and albedo layers, OpenEXR's standard
+chromaticities, colorInteropID, worldToCamera, worldToNDC, software and capDate, and the
+stage, time code, fps, variant, spp and that frame's AU weights in the header. A size or
+camera not given comes from the stage's UsdRenderSettings when it has them. Each frame is written
 atomically; --resume keeps frames already complete.
 
 --quality draft|review|final picks the sample count and denoising measured to reach that
@@ -21,6 +23,7 @@ import argparse
 import sys
 
 from ..pipeline.render import check_size, parse_resolution
+from ..render.colorspace import spaces as colour_spaces
 from .common import info, parser, run
 
 __all__ = ["build_parser", "main", "check_size", "parse_resolution"]
@@ -29,15 +32,20 @@ __all__ = ["build_parser", "main", "check_size", "parse_resolution"]
 def build_parser() -> argparse.ArgumentParser:
     p = parser("render", __doc__)
     p.add_argument("stage", help="shot stage (.usda/.usdc/.usd)")
-    p.add_argument("-o", "--output", required=True, help="folder for the EXR frames")
+    p.add_argument("-o", "--output", required=True,
+                   help="folder for the EXR frames (named <shot>.<frame>.exr), or a frame "
+                        "pattern: renders/say.####.exr, renders/say.%%04d.exr, say.@@@@.exr")
     p.add_argument("-f", "--frames", default=None,
                    help="farm syntax: 1001-1072, 1001-1072x2, 1001:1072, 1001,1010,1020-1030 "
                         "(default: the stage's whole range)")
-    p.add_argument("--resolution", default="640x480", help="WIDTHxHEIGHT (640x480)")
+    p.add_argument("--resolution", default=None,
+                   help="WIDTHxHEIGHT (the stage's UsdRenderSettings, else 640x480)")
     p.add_argument("--spp", type=int, default=None,
-                   help="samples per pixel (the preset's; 64 without --quality)")
-    p.add_argument("--quality", choices=["draft", "review", "final"], default=None,
-                   help="a preset of samples and denoising measured for that quality")
+                   help="samples per pixel (the preset's; 64 without --quality); 0: the "
+                        "preset's, for farm templates that must pass a number")
+    p.add_argument("--quality", choices=["none", "draft", "review", "final"], default=None,
+                   help="a preset of samples and denoising measured for that quality "
+                        "(none: no preset, as without --quality)")
     p.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
                    help="denoise with Open Image Denoise (OptiX on CUDA) "
                         "(default: the preset's; off without --quality)")
@@ -47,7 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Mitsuba variant, e.g. cuda_ad_rgb, llvm_ad_rgb, scalar_rgb "
                         "(default: the fastest that works here)")
     p.add_argument("--seed", type=int, default=0, help="sampler seed, the same every frame (0)")
-    p.add_argument("--camera", default=None, help="prim path of the camera to use")
+    p.add_argument("--camera", default=None,
+                   help="prim path of the camera to use (the stage's UsdRenderSettings camera, "
+                        "else its first camera)")
+    p.add_argument("--colorspace", choices=sorted(colour_spaces()), default=None,
+                   help="the beauty's and albedo's colour space (lin_rec709; acescg: ACEScg, "
+                        "AP1 primaries), tagged in the header")
     p.add_argument("--compression", choices=["zip", "dwaa", "piz", "none"], default="zip")
     p.add_argument("--resume", action="store_true", help="skip frames already complete")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output (farm logs)")
@@ -57,14 +70,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def body(args: argparse.Namespace) -> int:
-    check_output_folder(args.output)
+    check_output(args.output)
     from ..pipeline import RenderSettings, preview, render
     from ..render.quality import sample_settings
 
-    w, h = check_size(args.resolution, args.spp)
+    if args.spp == 0:  # a farm job parameter's "not given"
+        args.spp = None
+    if args.quality == "none":
+        args.quality = None
+    w, h = check_size(args.resolution, args.spp) or (None, None)
     spp, denoise = sample_settings(args.quality, args.spp, args.denoise)
     settings = RenderSettings(w, h, spp, args.seed, args.compression, args.camera,
-                              args.variant, denoise, args.keep_raw)
+                              args.variant, denoise, args.keep_raw, args.colorspace)
     log = common_log(args)
     result = render(args.stage, args.output, args.frames, settings, resume=args.resume, log=log,
                     progress=None if args.quiet else sys.stderr)
@@ -81,9 +98,11 @@ def body(args: argparse.Namespace) -> int:
                    f"{spp} spp{', denoised' if denoise else ''}{preset}, "
                    f"{sum(steady) / len(steady):.2f} s/frame{reuse}")
     if args.preview:
-        from pathlib import Path
 
-        made = preview(args.output, Path(args.output) / "review", log=log)
+        from ..render.patterns import output_pattern
+
+        folder = output_pattern(args.output, "shot").folder
+        made = preview(folder, folder / "review", log=log)
         info(args, f"diviseme render: review material in {made.folder}")
     return 0
 
@@ -93,17 +112,11 @@ def common_log(args: argparse.Namespace):
     return lambda m: info(args, f"diviseme render: {m}")
 
 
-def check_output_folder(output: str) -> None:
-    """Refuse a frame pattern for -o, which would otherwise become a folder named after it."""
-    from pathlib import Path
+def check_output(output: str) -> None:
+    """Refuse, before anything is read, an -o that is neither a folder nor a frame pattern."""
+    from ..render.patterns import output_pattern
 
-    from ..errors import UsageError
-
-    name = Path(output).name
-    if "#" in name or "%0" in name or name.lower().endswith(".exr"):
-        raise UsageError(f"-o {output}: -o is the folder the frames go in (named "
-                         "<shot>.<frame>.exr); give the folder, e.g. -o "
-                         f"{Path(output).parent.as_posix() or '.'}")
+    output_pattern(output, "shot")
 
 
 def main(argv: list[str] | None = None) -> int:

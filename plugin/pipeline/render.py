@@ -11,14 +11,16 @@ from .shot import Log
 
 __all__ = ["RenderSettings", "parse_resolution", "check_size", "render", "preview"]
 
+DEFAULT_SIZE = (640, 480)  # where neither the caller nor the stage's render settings say
+
 
 @dataclass(frozen=True)
 class RenderSettings:
     """How frames are rendered: size, samples, seed, EXR compression, camera, variant and
     denoising (``diviseme.render.quality.sample_settings`` turns a preset into spp/denoise)."""
 
-    width: int = 640
-    height: int = 480
+    width: int | None = None  # None (with height): the stage's UsdRenderSettings, else 640x480
+    height: int | None = None
     spp: int = 64
     seed: int = 0
     compression: str = "zip"
@@ -26,6 +28,7 @@ class RenderSettings:
     variant: str | None = None  # Mitsuba variant; None: the fastest that works here
     denoise: bool = False  # OIDN on the CPU, OptiX on CUDA (render/denoise.py)
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's raw layer
+    colorspace: str | None = None  # render/colorspaces.json: lin_rec709 (default) or acescg
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -50,7 +53,8 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
            frames: list[int] | str | None = None, settings: RenderSettings | None = None, *,
            resume: bool = False, log: Log | None = None, progress=None):
     """Render ``frames`` (a list, farm syntax such as '1001-1072x2', or None for the whole shot)
-    of the stage to ``output/<shot>.<frame>.exr``; the stage is opened once.
+    of the stage to ``output/<shot>.<frame>.exr``; the stage is opened once. A size or camera
+    not given in ``settings`` comes from the stage's UsdRenderSettings where it has them.
 
     Returns diviseme.render.frames.Result. Progress goes to the stream ``progress`` (a
     bar on a terminal, plain lines elsewhere; None: none), status lines to ``log``.
@@ -64,7 +68,18 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
     check_size(None, settings.spp)
     if isinstance(frames, str):
         frames = parse_frame_range(frames)
+    from ..render.colorspace import resolve as colour_space
+    from ..render.usd_settings import read as stage_settings
+
+    colour_space(settings.colorspace)  # an unknown name is refused before the stage is read
     stage = open_stage(stage_path)
+    asked = stage_settings(stage, log)
+    width, height = ((settings.width, settings.height) if settings.width and settings.height
+                     else asked.resolution or DEFAULT_SIZE)
+    camera = settings.camera or asked.camera
+    if asked.path and log:
+        log(f"render settings {asked.path}: {width}x{height}, camera "
+            f"{camera or 'the first in the stage'}, {asked.conform}")
     if frames is None:
         first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
         frames = list(range(first, last + 1))
@@ -73,9 +88,9 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
         from ..render.denoise import check_available
 
         check_available(choice.variant)
-    frame_settings = Settings(settings.width, settings.height, settings.spp, settings.seed,
-                              settings.compression, settings.camera, settings.denoise,
-                              settings.keep_raw)
+    frame_settings = Settings(width, height, settings.spp, settings.seed,
+                              settings.compression, camera, settings.denoise,
+                              settings.keep_raw, settings.colorspace, asked.conform)
     return render_frames(stage_path, output, list(frames), frame_settings, choice, resume=resume,
                          log=log, stage=stage, progress_stream=progress)
 
