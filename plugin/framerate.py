@@ -70,7 +70,8 @@ def _frame(text: str) -> int:
 def parse_frame_range(text: str) -> list[int]:
     """Parse farm syntax: '1001-1072', '1001-1072x2', '1001,1010,1020-1030', '1001', and
     the 'first:last' form of usdrecord and Nuke ('1001:1072', '1001:1072x2')."""
-    frames: list[int] = []
+    parts: list[str] = []
+    count = 0
     if not str(text).strip():
         raise InputError("empty frame range; use e.g. 1001-1072, 1001-1072x2 or 1001,1010")
     for part in str(text).split(","):
@@ -101,7 +102,12 @@ def parse_frame_range(text: str) -> list[int]:
         if not (MIN_FRAME <= first and last <= MAX_FRAME):
             raise InputError(f"frame range part {part!r} lies outside USD's int range "
                              f"[{MIN_FRAME}, {MAX_FRAME}]")
-        if (last - first) // step + 1 + len(frames) > MAX_FRAMES:
+        count += (last - first) // step + 1
+        if count > MAX_FRAMES:
             raise InputError(f"frame range {text!r} names more than {MAX_FRAMES} frames")
-        frames.extend(range(first, last + 1, step))
-    return sorted(set(frames))
+        parts.append(f"{first}-{last}x{step}")
+    import fileseq
+
+    # The grammar is checked above because fileseq's differs: it reads '1010-1001' as a
+    # descending range and '1001-1010:2' as a chunk; the expansion is fileseq's.
+    return sorted(int(f) for f in fileseq.FrameSet(",".join(parts)))

@@ -188,34 +188,38 @@ class FrameRenderer:
 
 @dataclass
 class Progress:
-    """A bar on a terminal, one plain line a frame elsewhere; nothing when quiet or streamless."""
+    """A tqdm bar on a terminal, one plain line a frame elsewhere (tqdm redraws with carriage
+    returns, which a farm's log keeps as noise); nothing when quiet or streamless."""
 
     total: int
     quiet: bool = False
     stream: object = field(default_factory=lambda: sys.stderr)
     done: int = 0
     seconds: list[float] = field(default_factory=list)
+    bar: object = None
 
     def step(self, frame: int, seconds: float, note: str = "") -> None:
         self.done += 1
         self.seconds.append(seconds)
         if self.quiet or self.stream is None:
             return
-        steady = self.seconds[1:] or self.seconds
+        if getattr(self.stream, "isatty", lambda: False)():
+            if self.bar is None:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=self.total, file=self.stream, desc="diviseme render",
+                                unit="frame", dynamic_ncols=True)
+            self.bar.set_postfix_str(f"frame {frame}{note}", refresh=False)
+            self.bar.update(1)
+            if self.done == self.total:
+                self.bar.close()
+            return
+        steady = self.seconds[1:] or self.seconds  # the first frame compiles the kernels
         per = sum(steady) / len(steady)
         left = per * (self.total - self.done)
         eta = f"{int(left // 60)}:{int(left % 60):02d}"
-        tty = getattr(self.stream, "isatty", lambda: False)()
-        if tty:
-            width = 24
-            fill = int(width * self.done / self.total)
-            end = "\n" if self.done == self.total else ""
-            print(f"\r[{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} frames  "
-                  f"{per:.2f} s/frame  {eta} left  (frame {frame})", end=end, file=self.stream,
-                  flush=True)
-        else:
-            print(f"frame {frame} ({self.done}/{self.total}) {seconds:.2f} s, {per:.2f} s/frame, "
-                  f"{eta} left{note}", file=self.stream, flush=True)
+        print(f"frame {frame} ({self.done}/{self.total}) {seconds:.2f} s, {per:.2f} s/frame, "
+              f"{eta} left{note}", file=self.stream, flush=True)
 
 
 @dataclass

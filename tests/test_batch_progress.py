@@ -35,11 +35,12 @@ def test_when_output_is_not_a_terminal_then_each_row_is_a_plain_log_line():
     assert "rows/s" in lines[2] and "left" in lines[2]
 
 
-def test_when_output_is_a_terminal_then_one_line_is_redrawn():
+def test_when_output_is_a_terminal_then_a_tqdm_bar_is_redrawn_and_failures_print_above_it():
     text = _run(_Terminal())
-    assert "\r3/3 done, 1 failed, 1 skipped" in text
-    assert "row 2 b: failed: bad phoneme\n" in text
-    assert text.endswith("\r\x1b[K")  # the live line is cleared for the summary
+    assert "\rdiviseme batch:  33%|" in text and "1/3 [" in text  # starts at the skipped row
+    assert "\rdiviseme batch: row 2 b: failed: bad phoneme\n" in text
+    assert "2/3 [" in text and "0 failed, 1 skipped]" in text
+    assert text.endswith("\r") and text.rstrip("\r ").endswith("]")  # cleared for the summary
 
 
 def test_when_log_json_then_every_event_is_one_json_object():

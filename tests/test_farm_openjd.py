@@ -41,7 +41,7 @@ def test_when_frames_are_chunked_then_farm_syntax_is_compact():
     assert frame_text([1001]) == "1001"
     assert frame_text(list(range(1001, 1025))) == "1001-1024"
     assert frame_text(list(range(1001, 1048, 2))) == "1001-1047x2"
-    assert frame_text([1, 2, 5]) == "1,2,5"
+    assert frame_text([1, 2, 5]) == "1-2,5"
     assert chunks(list(range(1001, 1026)), 10) == ["1001-1010", "1011-1020", "1021-1025"]
 
 

@@ -78,3 +78,38 @@ def test_when_the_real_arctic_recording_is_read_then_its_length_is_right(shared_
     a = read_audio(shared_data / "audio" / "arctic_a0009.wav")
     assert (a.rate, a.channels, a.frames) == (16000, 1, 49520)
     assert isinstance(a, Audio) and a.rms() > 0.01
+
+
+@pytest.mark.parametrize("fmt, suffix", [("FLAC", ".flac"), ("AIFF", ".aiff")])
+def test_when_a_studio_delivers_flac_or_aiff_then_it_reads_as_the_wav_it_was_made_from(
+        tmp_path, shared_data, fmt, suffix):
+    """The real ARCTIC take, written by soundfile itself as 16-bit FLAC and AIFF: lossless,
+    so read_audio gives the WAV's samples exactly, at its rate."""
+    import soundfile
+
+    wav = shared_data / "audio" / "arctic_a0009.wav"
+    pcm, rate = soundfile.read(str(wav), dtype="int16")
+    other = tmp_path / f"arctic{suffix}"
+    soundfile.write(str(other), pcm, rate, format=fmt, subtype="PCM_16")
+    assert soundfile.info(str(other)).format == fmt
+    got, want = read_audio(other), read_audio(wav)
+    assert (got.rate, got.frames, got.channels) == (16000, 49520, 1)
+    np.testing.assert_array_equal(got.samples, want.samples)
+
+
+def test_when_an_mp3_is_read_then_it_keeps_its_own_rate_and_length(shared_data):
+    import soundfile
+
+    mp3 = shared_data / "audio" / "harvard-sentences-list30.mp3"
+    info = soundfile.info(str(mp3))
+    got = read_audio(mp3, max_seconds=None)
+    assert got.rate == info.samplerate and got.frames == info.frames
+    assert got.rms() > 0.01
+
+
+def test_when_a_wav_is_written_then_libsndfile_reads_it_as_24_bit_pcm_at_48k(tmp_path):
+    import soundfile
+
+    path = write_wav(tmp_path / "out.wav", _tone(48000), 48000)
+    info = soundfile.info(str(path))
+    assert (info.format, info.subtype, info.samplerate) == ("WAV", "PCM_24", 48000)

@@ -20,14 +20,11 @@ MAX_RANGE = 1024
 
 
 def frame_text(frames: list[int]) -> str:
-    """Farm syntax for sorted frames: '1001-1024', '1001-1047x2' or '1001,1005,1010'."""
-    if len(frames) == 1:
-        return str(frames[0])
-    steps = {b - a for a, b in zip(frames, frames[1:])}
-    if len(steps) == 1:
-        step = steps.pop()
-        return f"{frames[0]}-{frames[-1]}" + (f"x{step}" if step > 1 else "")
-    return ",".join(str(f) for f in frames)
+    """Farm syntax for sorted frames, as compact as fileseq writes it: '1001-1024',
+    '1001-1047x2', '1-2,5'."""
+    import fileseq
+
+    return fileseq.FrameSet(frames).frange
 
 
 def chunks(frames: list[int], size: int) -> list[str]:
@@ -75,9 +72,8 @@ def render_tasks(manifest: Manifest, frames: str | None, chunk: int,
 
 
 def range_expression(frames: list[int]) -> str:
-    """OpenJD's INT range expression of sorted frames: '1001-1024', '1001-1047:2', '1,5,9'."""
-    text = frame_text(frames)
-    return text.replace("x", ":") if "," not in text else text
+    """OpenJD's INT range expression of sorted frames: '1001-1024', '1001-1047:2', '1-2,5'."""
+    return frame_text(frames).replace("x", ":")  # OpenJD steps a range with ':'
 
 
 def _ui(control: str, label: str, **more) -> dict:

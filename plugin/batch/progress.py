@@ -1,4 +1,5 @@
-"""Batch progress: a live line on a terminal, plain log lines elsewhere, JSON lines with --log-json."""
+"""Batch progress: a tqdm bar on a terminal, plain log lines elsewhere (tqdm redraws with
+carriage returns, which a log file keeps as noise), JSON lines with --log-json."""
 
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ class Progress:
         self.name = name
         self.total = self.skipped = self.ok = self.failed = 0
         self._t0 = time.perf_counter()
-        self._last_draw = 0.0
+        self._bar = None  # tqdm's bar, on a terminal
 
     # -- figures -------------------------------------------------------------------------
     @property
@@ -59,6 +60,11 @@ class Progress:
             self._json({"event": "start", "rows": total, "to_run": to_run, "skipped": skipped})
         elif self.mode != "quiet":
             self._line(f"{total} rows: {to_run} to build, {skipped} current (skipped)")
+        if self.mode == "tty":
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, initial=skipped, file=self.stream, desc=self.name,
+                             unit="row", leave=False, dynamic_ncols=True)
 
     def row_done(self, result: dict) -> None:
         if result["status"] == "failed":
@@ -70,14 +76,12 @@ class Progress:
                                             ("id", "row", "status", "seconds", "error", "worker")},
                         **self._figures()})
         elif self.mode == "tty":
-            if result["status"] == "failed":
-                self._clear()
-                self._line(f"row {result['row']} {result['id']}: failed: {result['error']}")
-            now = time.perf_counter()
-            if now - self._last_draw > 0.1 or self.done == self.total:
-                self._last_draw = now
-                self.stream.write("\r" + self._status() + "\x1b[K")
-                self.stream.flush()
+            if result["status"] == "failed":  # above the bar, which tqdm redraws below it
+                self._bar.write(f"{self.name}: row {result['row']} {result['id']}: failed: "
+                                f"{result['error']}", file=self.stream)
+            self._bar.set_postfix_str(f"{self.failed} failed, {self.skipped} skipped",
+                                      refresh=False)
+            self._bar.update(1)
         elif self.mode == "plain" or result["status"] == "failed":
             tail = f": {result['error']}" if result["status"] == "failed" else ""
             self._line(f"[{self.done}/{self.total}] {result['id']} {result['status']} "
@@ -86,8 +90,7 @@ class Progress:
     def finish(self, report) -> None:
         """The end; the command prints the row-by-row summary itself."""
         if self.mode == "tty":
-            self._clear()
-            self.stream.flush()
+            self._bar.close()  # leave=False: the bar goes, the summary follows
         elif self.mode == "json":
             self._json({"event": "end", "ok": report.count("ok"), "skipped": report.count("skipped"),
                         "failed": report.failed, "seconds": round(report.seconds, 3),
@@ -106,9 +109,6 @@ class Progress:
         rate_text = f"{rate:.1f} rows/s" if rate else "-- rows/s"
         return (f"{self.done}/{self.total} done, {self.failed} failed, {self.skipped} skipped, "
                 f"{rate_text}, {_clock(self.eta())} left")
-
-    def _clear(self) -> None:
-        self.stream.write("\r\x1b[K")
 
     def _line(self, text: str) -> None:
         stamp = dt.datetime.now().strftime("%H:%M:%S")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import io
 
 NAME = "csv"
@@ -10,9 +11,10 @@ NAME = "csv"
 def to_text(tracks) -> str:
     """The tracks as CSV text, weights and times to six decimals."""
     buf = io.StringIO()
-    buf.write("frame,time," + ",".join(tracks.au_names) + "\n")
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(["frame", "time", *tracks.au_names])
     frames = tracks.frames
     for i in range(len(tracks.times)):
-        row = ",".join(f"{w:.6f}" for w in tracks.weights[i])
-        buf.write(f"{frames[i]},{tracks.times[i]:.6f},{row}\n")
+        out.writerow([frames[i], f"{tracks.times[i]:.6f}",
+                      *(f"{w:.6f}" for w in tracks.weights[i])])
     return buf.getvalue()

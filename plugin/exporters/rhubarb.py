@@ -7,6 +7,8 @@ that read Rhubarb's output (Spine, Moho, After Effects, Godot, Unity) play divis
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 
 from .viseme_runs import runs, viseme_table
@@ -26,10 +28,12 @@ def cues(tracks) -> list[dict]:
 def to_text(tracks) -> str:
     """Rhubarb's TSV: one ``start<TAB>shape`` line a cue, then the end as an X cue."""
     found = cues(tracks)
-    lines = [f"{c['start']:.2f}\t{c['value']}" for c in found]
+    rows = [(f"{c['start']:.2f}", c["value"]) for c in found]
     if found and found[-1]["value"] != "X":
-        lines.append(f"{found[-1]['end']:.2f}\tX")
-    return "\n".join(lines) + "\n"
+        rows.append((f"{found[-1]['end']:.2f}", "X"))
+    buf = io.StringIO()
+    csv.writer(buf, delimiter="\t", lineterminator="\n").writerows(rows)
+    return buf.getvalue()
 
 
 def to_json(tracks) -> str:
