@@ -137,8 +137,12 @@ def _decodes(path: Path) -> bool:
     return True
 
 
-def is_complete(path: str | os.PathLike, expect: dict | None = None) -> bool:
-    """A frame file that reads whole, has every channel and (optionally) the expected metadata."""
+def is_complete(path: str | os.PathLike, expect: dict | None = None,
+                legacy: bool = False) -> bool:
+    """A frame file that reads whole, has every channel and (optionally) the expected metadata.
+
+    ``legacy``: a frame of an earlier diviseme, whose normals are the layer ``normal``, counts
+    as complete too (review reads such frames; a resumed render makes them again)."""
     path = Path(path)
     if not path.is_file():
         return False
@@ -149,6 +153,9 @@ def is_complete(path: str | os.PathLike, expect: dict | None = None) -> bool:
     if not _chunks_present(path):
         return False
     names = {c.name for c in header.get("channels", [])}
-    if not set(REQUIRED) <= names:
+    required = set(REQUIRED)
+    if legacy and "N.X" not in names:
+        required = {c.replace("N.", "normal.") for c in required}
+    if not required <= names:
         return False
     return all(header.get(k) == v for k, v in (expect or {}).items())

@@ -204,7 +204,7 @@ def make_review(frames_dir: Path, out_dir: Path, fmt: str = "png", movie: bool =
     for frames in shots.values():  # refuse before anything is made from a cut-short frame
         for _, path in frames:
             exr.read_header(path)  # a file that is no EXR at all is named as such
-            if not exr.is_complete(path):
+            if not exr.is_complete(path, legacy=True):
                 raise InputError("the frame is truncated or lacks channels (a render that was "
                                  "stopped?); render it again, e.g. with diviseme render --resume",
                                  str(path))

@@ -67,3 +67,17 @@ def test_a_truncated_frame_is_not_complete(tmp_path, compression):
     broken.write_bytes(b"\x76\x2f\x31\x01garbage")
     assert not exr.is_complete(broken)
     assert not exr.is_complete(tmp_path / "missing.1003.exr")
+
+
+def test_a_frame_of_an_earlier_version_with_a_normal_layer_is_complete_for_review_only(tmp_path):
+    layers = _layers()
+    path = exr.write_frame(exr.frame_path(tmp_path, "a", 1004), layers, {"frame": 1004})
+    with OpenEXR.File(str(path)) as f:
+        channels = {("normal." + k[2:] if k.startswith("N.") else k): v.pixels
+                    for k, v in f.channels().items()}
+    old = tmp_path / "old.1004.exr"
+    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION}, channels) as f:
+        f.write(str(old))
+    assert exr.is_complete(path) and exr.is_complete(path, legacy=True)
+    assert not exr.is_complete(old)  # a resumed render makes it again, with N
+    assert exr.is_complete(old, legacy=True)  # preview still reads it
