@@ -48,10 +48,13 @@ def movie_frames(frames: list[int]) -> list[int]:
 
 
 def fit_audio(samples: np.ndarray, rate: int, first_frame: int, frame_count: int,
-              audio_start: float, fps: Fraction) -> np.ndarray:
+              audio_start: float, fps: Fraction, media_offset: float = 0.0) -> np.ndarray:
     """The samples that play under frames first_frame .. first_frame + frame_count - 1:
-    cut where the sound runs past them, silence where it starts later or ends sooner."""
-    begin = round((first_frame - audio_start) * rate / fps)  # exact in frames, then rounded
+    cut where the sound runs past them, silence where it starts later or ends sooner.
+    ``media_offset``: UsdMediaSpatialAudio's mediaOffset, seconds into the file that play at
+    ``audio_start``."""
+    begin = round((Fraction(first_frame) - Fraction(audio_start)) * rate / fps
+                  + Fraction(media_offset) * rate)  # exact in frames, then rounded
     length = round(frame_count * rate / fps)
     shape = (length,) + samples.shape[1:]
     out = np.zeros(shape, np.float32)
@@ -63,7 +66,7 @@ def fit_audio(samples: np.ndarray, rate: int, first_frame: int, frame_count: int
 
 def make_movie(pictures: list[tuple[int, Path]], fps: Fraction, target: Path,
                audio: Path | None = None, audio_start: float = 0.0,
-               log: Callable[[str], None] | None = None) -> Path:
+               log: Callable[[str], None] | None = None, media_offset: float = 0.0) -> Path:
     """H.264 (yuv420p, CRF 18) of ``pictures`` ((frame, PNG) pairs, sRGB) and AAC sound.
 
     The pictures go in as an image sequence at ``fps``; the sound is cut or padded to the
@@ -92,7 +95,8 @@ def make_movie(pictures: list[tuple[int, Path]], fps: Fraction, target: Path,
             from diviseme.speech.audio import read_audio, write_wav
 
             sound = read_audio(audio, max_seconds=None)
-            fitted = fit_audio(sound.samples, sound.rate, shown[0], len(shown), audio_start, fps)
+            fitted = fit_audio(sound.samples, sound.rate, shown[0], len(shown), audio_start, fps,
+                               media_offset)
             wav = write_wav(folder / "sound.wav", fitted, sound.rate)
             cmd += ["-i", str(wav), "-map", "0:v", "-map", "1:a", "-c:a", "aac", "-b:a", "160k"]
         elif audio is not None:

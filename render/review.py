@@ -33,6 +33,7 @@ class Speech:
     start_frame: float = 1001
     audio: Path | None = None
     audio_start: float = 1001
+    audio_offset: float = 0.0  # mediaOffset: seconds into the file heard at audio_start
 
     def phoneme_at(self, frame: float) -> str:
         t = (frame - self.start_frame) / float(self.fps)
@@ -111,6 +112,7 @@ def read_speech(stage_path: str | None, fps_hint: Fraction) -> Speech:
                 speech.audio = Path(asset.resolvedPath or asset.path)
                 start = audio.GetStartTimeAttr().Get()
                 speech.audio_start = float(start) if start is not None else stage.GetStartTimeCode()
+                speech.audio_offset = float(audio.GetMediaOffsetAttr().Get() or 0.0)
     return speech
 
 
@@ -234,7 +236,8 @@ def make_review(frames_dir: Path, out_dir: Path, fmt: str = "png", movie: bool =
             log(f"{len(frames)} proxies and a contact sheet for {shot} in {out_dir}")
             if movie:
                 review.movie = make_movie(pictures, speech.fps, out_dir / f"{shot}.mp4",
-                                          speech.audio, speech.audio_start, log)
+                                          speech.audio, speech.audio_start, log,
+                                          speech.audio_offset)
                 log(f"movie {review.movie}" + (" with sound" if speech.audio else " (no audio)"))
     return review
 

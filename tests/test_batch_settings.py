@@ -66,3 +66,26 @@ def test_when_a_text_rows_audio_rate_is_bad_then_the_manifest_refuses_it_before_
         read_manifest(path)
     assert caught.value.problems == [
         "row 1 (line 2) id 'a': audio_rate '7': give a rate from 8000 to 192000 Hz or 'native'"]
+
+
+def test_when_a_batch_renders_at_a_quality_then_the_preset_gives_samples_and_denoising():
+    from diviseme.batch.row import Options
+
+    draft = Options(render=True, quality="draft")
+    assert draft.render_args() == ["--quality", "draft"]
+    assert (draft.render_settings().spp, draft.render_settings().denoise) == (4, True)
+    more = Options(render=True, quality="review", spp=64)  # --spp overrides the samples only
+    assert more.render_args() == ["--quality", "review", "--spp", "64"]
+    assert (more.render_settings().spp, more.render_settings().denoise) == (64, True)
+    plain = Options(render=True)
+    assert (plain.render_settings().spp, plain.render_settings().denoise) == (64, False)
+    assert (plain.render_settings().width, plain.render_settings().height) == (None, None)
+
+
+def test_when_quality_is_given_without_render_then_batch_refuses_it(tmp_path, line, capsys):
+    from diviseme.console import main
+
+    path = _manifest(tmp_path, "id,phonemes", f"a,{line}")
+    assert main(["batch", str(path), "-o", str(tmp_path / "out"), "--quality", "draft"]) == 1
+    assert "--resolution, --spp and --quality need --render" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

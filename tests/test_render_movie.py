@@ -158,3 +158,22 @@ def test_colour_bars_go_through_the_bt709_matrix_the_stream_is_tagged_with(tmp_p
     assert good.max() <= 6 and good.mean() < 1.5
     assert wrong.max() > 15
     assert probe(movie).frames == 2 and probe(movie).timecode == "00:00:00:01"
+
+
+def test_when_the_audio_has_a_media_offset_then_the_file_is_heard_from_that_point(shared_data):
+    sound = read_audio(shared_data / "audio" / "arctic_a0009.wav")
+    out = fit_audio(sound.samples, sound.rate, 1001, 12, 1001.0, Fraction(24), media_offset=0.5)
+    skip = sound.rate // 2
+    np.testing.assert_array_equal(out, sound.samples[skip:skip + len(out)])
+
+
+def test_the_stage_media_offset_reaches_the_movie(tmp_path, shared_data):
+    from pxr import Usd, UsdMedia
+
+    from diviseme.render.review import read_speech
+
+    shot = _shot(tmp_path, shared_data, 1001.0)
+    stage = Usd.Stage.Open(str(shot))
+    UsdMedia.SpatialAudio(stage.GetPrimAtPath("/Audio")).CreateMediaOffsetAttr(0.25)
+    stage.GetRootLayer().Save()
+    assert read_speech(str(shot), Fraction(24)).audio_offset == 0.25
