@@ -25,6 +25,14 @@ class View:
     far: float
     source: str  # the camera prim path, or "framing camera"
 
+    def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unit right, up and forward (viewing) directions in render space."""
+        forward = self.target - self.origin
+        forward = forward / np.linalg.norm(forward)
+        right = np.cross(forward, self.up)
+        right = right / np.linalg.norm(right)
+        return right, np.cross(right, forward), forward
+
 
 def find_camera(stage: Usd.Stage, path: str | None) -> UsdGeom.Camera | None:
     if path:
@@ -125,11 +133,7 @@ def sampler_dict(spp: int) -> dict:
 
 def project(view: View, points: np.ndarray, width: int, height: int) -> np.ndarray:
     """Pixel (column, row) of render-space points seen by ``view``; rows grow downwards."""
-    forward = view.target - view.origin
-    forward = forward / np.linalg.norm(forward)
-    right = np.cross(forward, view.up)
-    right = right / np.linalg.norm(right)
-    up = np.cross(right, forward)
+    right, up, forward = view.basis()
     rel = np.atleast_2d(points) - view.origin
     z = rel @ forward
     tx = math.tan(math.radians(view.fov_x_deg) / 2)

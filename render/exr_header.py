@@ -35,11 +35,7 @@ def cap_date(now: float | None = None) -> tuple[str, float]:
 def world_to_camera(view: View, to_render: np.ndarray) -> np.ndarray:
     """Stage world space to OpenEXR's camera space (RenderMan's: left-handed, x right, y up,
     +z the viewing direction), in stage units; a row-vector matrix as Imath multiplies."""
-    forward = view.target - view.origin
-    forward = forward / np.linalg.norm(forward)
-    right = np.cross(forward, view.up)
-    right = right / np.linalg.norm(right)
-    up = np.cross(right, forward)
+    right, up, forward = view.basis()
     scale = float(np.linalg.norm(to_render[0, :3]))  # stage units -> metres
     move = np.eye(4)
     move[3, :3] = -view.origin

@@ -177,3 +177,22 @@ def test_the_stage_media_offset_reaches_the_movie(tmp_path, shared_data):
     UsdMedia.SpatialAudio(stage.GetPrimAtPath("/Audio")).CreateMediaOffsetAttr(0.25)
     stage.GetRootLayer().Save()
     assert read_speech(str(shot), Fraction(24)).audio_offset == 0.25
+
+
+def test_an_ntsc_rate_movie_runs_at_24000_over_1001_with_its_sound_to_the_frame(tmp_path,
+                                                                               shared_data):
+    import OpenImageIO as oiio
+
+    from diviseme.render.movie import make_movie
+
+    buf = oiio.ImageBuf(oiio.ImageSpec(32, 24, 3, oiio.FLOAT))
+    oiio.ImageBufAlgo.fill(buf, (0.5, 0.4, 0.3))
+    png = tmp_path / "grey.png"
+    assert buf.write(str(png), oiio.UINT8)
+    fps = Fraction(24000, 1001)
+    pictures = [(f, png) for f in range(1001, 1025)]
+    movie = make_movie(pictures, fps, tmp_path / "ntsc.mp4",
+                       shared_data / "audio" / "arctic_a0009.wav", 1001.0)
+    info = probe(movie)
+    assert (info.frames, info.fps, info.timecode) == (24, fps, "00:00:41:17")
+    assert info.audio_seconds == pytest.approx(24 * 1001 / 24000, abs=1e-3)
