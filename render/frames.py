@@ -72,8 +72,12 @@ def check_frames(frames: list[int], start: float, end: float, has_range: bool) -
     if has_range:
         outside = [f for f in frames if f < start or f > end]
         if outside:
-            raise InputError(f"frame {outside[0]} is outside the shot, which runs "
-                             f"{start:g}-{end:g}; pass --frames within that range")
+            import fileseq
+
+            raise InputError(f"--frames {fileseq.FrameSet(frames).frange}: frame {outside[0]} "
+                             f"is outside the shot, which runs {start:g}-{end:g} "
+                             f"({len(outside)} of {len(frames)} frames are); pass --frames "
+                             f"within {start:g}-{end:g}")
 
 
 def check_writable(folder: Path) -> None:

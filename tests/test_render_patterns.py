@@ -68,7 +68,9 @@ def test_render_writes_the_pattern_and_preview_finds_it(tmp_path, pattern, names
 @pytest.mark.slow
 @pytest.mark.parametrize("output, frames, message", [
     ("renders/say.exr", "1001", "-o {out}/say.exr: a file name needs a frame token"),
-    ("renders/say.####.exr", "990-1002", "frame 990 is outside the shot, which runs 1001-1004"),
+    ("renders/say.####.exr", "990-1002",
+     "--frames 990-1002: frame 990 is outside the shot, which runs 1001-1004 (11 of 13 frames "
+     "are); pass --frames within 1001-1004"),
 ])
 def test_when_the_output_or_range_is_bad_then_one_line_and_nothing_written(
         tmp_path, capsys, output, frames, message):
