@@ -32,9 +32,9 @@ def generate(
 
     ``reduction``: True reduces the vowels of unstressed syllables and function words
     (data/reduction.json), a Reduction uses its own numbers, False gives the paper's
-    unreduced degrees. Contacts are held at full degree either way. An utterance with words
-    but no stress marks (a TextGrid word tier, Gentle JSON) takes its stress from eSpeak NG's
-    reading of the words.
+    unreduced degrees. Contacts are held at full degree either way. A word whose vowels
+    carry no stress marks (a TextGrid word tier, Gentle JSON) takes its stress from eSpeak
+    NG's reading of the word, word by word.
     """
     fps = parse_fps(fps)
     db = database or default_database()
@@ -45,10 +45,10 @@ def generate(
     if method == "diviseme":
         if reduction is True:
             reduction = default_reduction()
-        if reduction and utterance.words and not any(p.stress is not None for p in utterance.phones):
+        if reduction and utterance.words:
             from .speech.stress import mark_stress
 
-            utterance = mark_stress(utterance)  # words but no stress marks: eSpeak NG's reading
+            utterance = mark_stress(utterance)  # a word without stress marks: eSpeak NG's reading
         scale = reduction.phone_scales(utterance) if reduction else None
         marks = diviseme_method.landmarks(utterance, db, table, parameters, fps, scale)
         weights = interpolate(marks, db.au_names, times)

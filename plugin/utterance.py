@@ -123,53 +123,77 @@ def build(
     known SAMPA symbols. Gaps become pauses; adjacent pauses merge.
     ``unknown='rest'`` turns unknown symbols into pauses instead of failing.
     """
-    if unknown not in ("error", "rest"):
-        raise InputError(f"--unknown must be 'error' or 'rest', not {unknown!r}")
-    inventory = phonemes or default_phoneme_set()
     if not phones:
         raise InputError("the utterance is empty: no phonemes found", source or None)
-    out: list[Phone] = []
-    previous_end = 0.0
+    checker = PhoneChecker(unknown=unknown, phonemes=phonemes, source=source)
     for phone in phones:
-        where = phone.where or source or None
+        checker.add(phone)
+    out = checker.phones
+    if all(p.symbol == PAUSE for p in out):
+        raise InputError("the utterance holds only silence: no phonemes to animate", source or None)
+    return Utterance(tuple(out), tuple(words), text, source, alphabet, dict(meta or {}))
+
+
+class PhoneChecker:
+    """build's checks and normalisation one phone at a time (a stream's phones as they
+    come): ``phones`` holds the normalised run so far; its last phone, when a pause,
+    may still grow into the next."""
+
+    def __init__(self, *, unknown: str = "error", phonemes: PhonemeSet | None = None,
+                 source: str = ""):
+        if unknown not in ("error", "rest"):
+            raise InputError(f"--unknown must be 'error' or 'rest', not {unknown!r}")
+        self.unknown = unknown
+        self.inventory = phonemes or default_phoneme_set()
+        self.source = source
+        self.phones: list[Phone] = []
+        self.previous_end = 0.0
+
+    def check(self, phone: Phone) -> Phone:
+        """``phone`` checked against the run so far (the symbol made a pause for
+        ``unknown='rest'``); raises InputError naming it, and changes nothing."""
+        where = phone.where or self.source or None
+        name = repr(phone.label or phone.symbol)
         if not (math.isfinite(phone.start) and math.isfinite(phone.end)):
-            raise InputError(f"phoneme {phone.label or phone.symbol!r} has a non-finite time", where)
-        check_time(phone.end, f"phoneme {phone.label or phone.symbol!r} ends at", where)
+            raise InputError(f"phoneme {name} has a non-finite time", where)
+        check_time(phone.end, f"phoneme {name} ends at", where)
         if phone.start < 0:
-            raise InputError(f"phoneme {phone.label or phone.symbol!r} starts before 0 s ({phone.start:g})", where)
+            raise InputError(f"phoneme {name} starts before 0 s ({phone.start:g})", where)
         if phone.end - phone.start <= 0:
             raise InputError(
-                f"phoneme {phone.label or phone.symbol!r} has duration {phone.end - phone.start:g} s; "
+                f"phoneme {name} has duration {phone.end - phone.start:g} s; "
                 "durations must be positive",
                 where,
             )
-        if phone.start < previous_end - GAP_TOLERANCE:
+        if phone.start < self.previous_end - GAP_TOLERANCE:
             raise InputError(
-                f"phoneme {phone.label or phone.symbol!r} starts at {phone.start:g} s, before the "
-                f"previous one ends ({previous_end:g} s): intervals must be sorted and not overlap",
+                f"phoneme {name} starts at {phone.start:g} s, before the "
+                f"previous one ends ({self.previous_end:g} s): intervals must be sorted and not overlap",
                 where,
             )
-        if phone.symbol not in inventory:
-            if unknown == "rest":
-                phone = replace(phone, symbol=PAUSE)
-            else:
-                label = phone.label if phone.label and phone.label != phone.symbol else None
-                shown = f"{label!r} (read as {phone.symbol!r})" if label else repr(phone.symbol)
-                near = ", ".join(inventory.suggest(phone.symbol))
-                raise UnknownPhonemeError(
-                    f"unknown phoneme {shown}; nearest known SAMPA: {near} "
-                    "(use --unknown rest to treat unknown symbols as rest)",
-                    where,
-                )
-        if phone.start > previous_end + GAP_TOLERANCE:
-            out.append(Phone(PAUSE, previous_end, phone.start))
-        elif out and phone.start != previous_end:
-            phone = replace(phone, start=previous_end)
+        if phone.symbol not in self.inventory:
+            if self.unknown == "rest":
+                return replace(phone, symbol=PAUSE)
+            label = phone.label if phone.label and phone.label != phone.symbol else None
+            shown = f"{label!r} (read as {phone.symbol!r})" if label else repr(phone.symbol)
+            near = ", ".join(self.inventory.suggest(phone.symbol))
+            raise UnknownPhonemeError(
+                f"unknown phoneme {shown}; nearest known SAMPA: {near} "
+                "(use --unknown rest to treat unknown symbols as rest)",
+                where,
+            )
+        return phone
+
+    def add(self, phone: Phone) -> None:
+        """Check ``phone`` and append it: a gap becomes a pause, adjacent pauses merge."""
+        phone = self.check(phone)
+        out = self.phones
+        if phone.start > self.previous_end + GAP_TOLERANCE:
+            out.append(Phone(PAUSE, self.previous_end, phone.start))
+        elif out and phone.start != self.previous_end:
+            phone = replace(phone, start=self.previous_end)
         if out and phone.symbol == PAUSE and out[-1].symbol == PAUSE:
             out[-1] = replace(out[-1], end=phone.end)
         else:
             out.append(phone)
-        previous_end = phone.end
-    if all(p.symbol == PAUSE for p in out):
-        raise InputError("the utterance holds only silence: no phonemes to animate", source or None)
-    return Utterance(tuple(out), tuple(words), text, source, alphabet, dict(meta or {}))
+        self.previous_end = phone.end

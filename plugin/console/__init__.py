@@ -20,6 +20,7 @@ COMMANDS = {
     "render": "render",
     "preview": "preview",
     "say": "say",
+    "stream": "stream",
     "sync": "sync",
     "retime": "retime",
     "export": "export",

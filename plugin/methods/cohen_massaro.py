@@ -2,7 +2,9 @@
 
 Every segment has a target T and a dominance D(tau) = alpha * exp(-theta * |tau|**c) per
 action unit, tau being the time from the segment's centre, with theta_anticipatory before
-the centre and theta_carryover after it. Each AU of each frame is sum(D*T) / sum(D) over the
+the centre and theta_carryover after it. D is zero where it would fall below
+``negligible * alpha`` (the rest dominance of pauses too), so a frame depends only on the
+segments within that reach: the bounded look-ahead of diviseme.stream. Each AU of each frame is sum(D*T) / sum(D) over the
 segments near it. Pauses are zero-target segments with their own dominance; inside a pause,
 beyond ``pause.ramp_s`` from speech, the speech dominances fade out so the mouth rests
 exactly (our addition, so both methods share "pauses go to rest"). All numbers come from
@@ -321,13 +323,11 @@ def _accumulate(model: _Compiled, cls, centre, f0, counts, times, taper, num, de
     np.exp(d, out=d)
     d *= model.alpha[k]
     d *= taper[frame][:, None]
-    first, last = int(frame.min()), int(frame.max()) + 1
-    n_aus = num.shape[1]
-    flat = ((frame - first)[:, None] * n_aus + np.arange(n_aus)).ravel()
-    size = (last - first) * n_aus
-    den[first:last] += np.bincount(flat, d.ravel(), size).reshape(-1, n_aus)
+    # added one segment after another in segment order (np.add.at is unbuffered), so a
+    # frame's sums do not depend on which other frames or segments are computed with it
+    np.add.at(den, frame, d)
     d *= model.target[k]
-    num[first:last] += np.bincount(flat, d.ravel(), size).reshape(-1, n_aus)
+    np.add.at(num, frame, d)
 
 
 def _rest(starts, ends, is_pause, times, params: Parameters):
@@ -354,9 +354,11 @@ def _rest(starts, ends, is_pause, times, params: Parameters):
     d = params.pause
     before = np.clip(p_lo[np.minimum(nxt, len(p_lo) - 1)] - times, 0.0, None)
     after = np.clip(times - p_hi[prv], 0.0, None)
+    reach_before, reach_after = d.reach(params.negligible)
     with np.errstate(over="ignore"):
-        rest = d.alpha * np.maximum(np.exp(-d.theta_anticipatory * before ** d.c),
-                                    np.exp(-d.theta_carryover * after ** d.c))
+        rest = d.alpha * np.maximum(
+            np.where(before <= reach_before, np.exp(-d.theta_anticipatory * before ** d.c), 0.0),
+            np.where(after <= reach_after, np.exp(-d.theta_carryover * after ** d.c), 0.0))
     rest[inside] = d.alpha
     return rest, core_lo, core_hi
 

@@ -57,8 +57,11 @@ def plateaus(phone: np.ndarray, start: np.ndarray, end: np.ndarray, is_pause: np
             # is the frame that shows the contact before or after
             other = np.where(nearest <= centre, nearest + step, nearest - step)
             neighbour = np.where(other > e, np.isin(phone + 1, phone), np.isin(phone - 1, phone))
-            taken = (np.abs(other - np.roll(nearest, 1)) < 1e-9 * step) | \
-                (np.abs(other - np.roll(nearest, -1)) < 1e-9 * step)
+            # the contacts before and after in the line (none beyond its ends: a contact
+            # depends on its neighbours only, so a stream can decide it)
+            before = np.concatenate([[np.nan], nearest[:-1]])
+            after = np.concatenate([nearest[1:], [np.nan]])
+            taken = (np.abs(other - before) < 1e-9 * step) | (np.abs(other - after) < 1e-9 * step)
             shown.append((other, ~(neighbour & ((other > e) | (other < s))) & ~taken))
         for t, allowed in shown:
             t = np.where(t >= utterance_end, t - step, t)  # the last frame rests

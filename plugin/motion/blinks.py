@@ -11,7 +11,7 @@ import numpy as np
 from ..phonemes import PAUSE
 from ..utterance import Utterance
 
-__all__ = ["Blink", "schedule_blinks", "blink_weights", "long_pauses"]
+__all__ = ["Blink", "BlinkClock", "schedule_blinks", "blink_weights", "long_pauses"]
 
 
 @dataclass(frozen=True)
@@ -48,39 +48,85 @@ def schedule_blinks(duration: float, pauses: list[tuple[float, float]], params: 
     restarts from any blink. Each blink is at least ``min_gap`` after the previous one
     ends, and its shut moment lands on a frame so a sampled track reaches 1.
     """
-    close, hold, opening = params["close"], params["hold"], params["open"]
-    length = close + hold + opening
-    mean, low, high = params["interval_mean"], params["interval_min"], params["interval_max"]
+    clock = BlinkClock(params, fps, rng)
+    for start, end in sorted(pauses):
+        clock.add_pause(start, end)
+    clock.advance(math.inf, duration, duration)
+    return list(clock.blinks)
 
-    def draw() -> float:
-        return float(np.clip(rng.gamma(4.0, mean / 4.0), low, high))
 
-    def place(start: float, forced: bool) -> Blink:
-        closed = _on_frame(start + close, fps)
+class BlinkClock:
+    """The blink schedule built as time goes on (diviseme.stream): pauses are added as
+    they become known, ``advance`` accepts every blink that can be decided. The draws
+    come in the same order as for a schedule made in one go, so both give the same
+    blinks; a blink is decided once every pause that could come before it is known and
+    the line is known to last until the blink's end."""
+
+    def __init__(self, params: dict, fps: Fraction, rng: np.random.Generator):
+        self.params, self.fps, self.rng = params, fps, rng
+        self.length = params["close"] + params["hold"] + params["open"]
+        self.blinks: list[Blink] = []
+        self.earliest = params["first_after"]  # the first frame of a shot opens on open eyes
+        self.next_random = self.earliest + float(rng.uniform(0.0, params["interval_mean"]))
+        self.todo: list[tuple[float, float]] = []
+        self.pending: Blink | None = None
+        self.stopped = False
+
+    def add_pause(self, start: float, end: float) -> None:
+        """A long pause (in time order), known in full."""
+        self.todo.append((start, end))
+
+    def _draw(self) -> float:
+        p = self.params
+        return float(np.clip(self.rng.gamma(4.0, p["interval_mean"] / 4.0),
+                             p["interval_min"], p["interval_max"]))
+
+    def _place(self, start: float, forced: bool) -> Blink:
+        close, hold, opening = self.params["close"], self.params["hold"], self.params["open"]
+        closed = _on_frame(start + close, self.fps)
         return Blink(closed - close, closed, closed + hold + opening, forced)
 
-    blinks: list[Blink] = []
-    earliest = params["first_after"]  # the first frame of a shot opens on open eyes
-    next_random = earliest + float(rng.uniform(0.0, mean))
-    todo = sorted(pauses)
-    while True:
-        if todo and todo[0][0] + params["pause_delay"] <= next_random:
-            p_start, p_end = todo.pop(0)
-            if blinks and p_start - length <= blinks[-1].start:
-                continue  # the last blink already sits in (or just before) this pause
-            blink = place(max(p_start + params["pause_delay"], earliest), True)
-            if blink.closed > p_end:
-                continue
-        else:
-            blink = place(max(next_random, earliest), False)
-        if blink.end > duration:
-            break  # every later candidate starts later still
-        if blinks and blink.start <= blinks[-1].start:
-            break  # frames too far apart to place another blink
-        blinks.append(blink)
-        earliest = blink.end + params["min_gap"]
-        next_random = blink.start + draw()
-    return blinks
+    def _candidate(self, known: float) -> Blink | None:
+        """The next blink, or None while a pause not yet known (one starting at or after
+        ``known``) could still come first."""
+        delay = self.params["pause_delay"]
+        while True:
+            if self.todo and self.todo[0][0] + delay <= self.next_random:
+                p_start, p_end = self.todo.pop(0)
+                if self.blinks and p_start - self.length <= self.blinks[-1].start:
+                    continue  # the last blink already sits in (or just before) this pause
+                blink = self._place(max(p_start + delay, self.earliest), True)
+                if blink.closed > p_end:
+                    continue
+                return blink
+            if known + delay <= self.next_random:
+                return None
+            return self._place(max(self.next_random, self.earliest), False)
+
+    def advance(self, known: float, lasts: float, duration: float = math.inf) -> float:
+        """Accept every blink that can be decided: the phones (and long pauses) starting
+        before ``known`` s are known, the line lasts at least ``lasts`` s, and ``duration``
+        is its last frame's time (``math.inf`` while it goes on). Returns the time before
+        which the blink weights are final."""
+        while not self.stopped:
+            if self.pending is None:
+                self.pending = self._candidate(known)
+                if self.pending is None:
+                    return known  # the next blink starts after ``known`` + pause_delay
+            blink = self.pending
+            if blink.end > duration:
+                self.stopped = True  # every later candidate starts later still
+                break
+            if blink.end > lasts:
+                return blink.start  # decided once the line is known to last until its end
+            if self.blinks and blink.start <= self.blinks[-1].start:
+                self.stopped = True  # frames too far apart to place another blink
+                break
+            self.pending = None
+            self.blinks.append(blink)
+            self.earliest = blink.end + self.params["min_gap"]
+            self.next_random = blink.start + self._draw()
+        return math.inf
 
 
 def blink_weights(times: np.ndarray, blinks: list[Blink], params: dict) -> np.ndarray:

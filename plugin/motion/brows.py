@@ -6,7 +6,7 @@ import numpy as np
 
 from ..utterance import Phone, Utterance
 
-__all__ = ["accents", "brow_weights"]
+__all__ = ["accents", "brow_weights", "pick_accents", "raise_weights"]
 
 
 def accents(utterance: Utterance | None, stress: int, min_gap: float) -> list[Phone]:
@@ -18,8 +18,12 @@ def accents(utterance: Utterance | None, stress: int, min_gap: float) -> list[Ph
     """
     if utterance is None:
         return []
-    kept: list[Phone] = []
-    for phone in utterance.phones:
+    return pick_accents(utterance.phones, stress, min_gap, [])
+
+
+def pick_accents(phones, stress: int, min_gap: float, kept: list[Phone]) -> list[Phone]:
+    """``kept`` with the accents among ``phones`` (which follow its phones) appended."""
+    for phone in phones:
         if phone.stress == stress and (not kept or phone.mid - kept[-1].mid >= min_gap):
             kept.append(phone)
     return kept
@@ -34,13 +38,21 @@ def brow_weights(times: np.ndarray, utterance: Utterance | None, params: dict,
                  expressiveness: float) -> np.ndarray:
     """The brow-raise weight a frame: up ``lead`` s before each accented vowel, held
     through it, down over ``release`` s after; degree x expressiveness, clipped to 1."""
+    return raise_weights(times, {stress: accents(utterance, stress, params["min_gap"])
+                                 for stress in (1, 2)}, params, expressiveness)
+
+
+def raise_weights(times: np.ndarray, accented: dict[int, list[Phone]], params: dict,
+                  expressiveness: float) -> np.ndarray:
+    """brow_weights from the accents of each stress level (1, 2); an accent more than
+    ``lead`` s after the last time or ``release`` s before the first adds nothing."""
     out = np.zeros(len(times))
     lead, release = params["lead"], params["release"]
     for stress, degree in ((1, params["degree"]), (2, params["secondary_degree"])):
         amount = min(degree * expressiveness, 1.0)
         if amount <= 0:
             continue
-        for phone in accents(utterance, stress, params["min_gap"]):
+        for phone in accented.get(stress, ()):
             rise = _smoothstep((times - (phone.start - lead)) / lead)
             fall = _smoothstep(((phone.end + release) - times) / release)
             np.maximum(out, amount * rise * fall, out=out)

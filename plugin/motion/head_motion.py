@@ -61,16 +61,48 @@ def _pulse(u: np.ndarray) -> np.ndarray:
     return np.where(inside, 0.5 * (1.0 - np.cos(2.0 * np.pi * np.clip(u, 0, 1))), 0.0)
 
 
-def _limit(angles: np.ndarray, max_angle: float, max_step: float) -> np.ndarray:
-    """Clamp the rotation to ``max_angle`` degrees, then its change a frame to ``max_step``."""
+def _limit(angles: np.ndarray, max_angle: float, max_step: float,
+           previous: np.ndarray | None = None) -> np.ndarray:
+    """Clamp the rotation to ``max_angle`` degrees, then its change a frame to ``max_step``;
+    ``previous`` is the limited rotation of the frame before the first (a stream's)."""
     out = angles.copy()
     norm = np.linalg.norm(out, axis=1, keepdims=True)
     out *= np.minimum(1.0, max_angle / np.maximum(norm, 1e-12))
-    for i in range(1, len(out)):  # a slew limiter: a sequential scan, cheap at frame counts
-        step = out[i] - out[i - 1]
+    last = None if previous is None else np.asarray(previous, dtype=np.float64)
+    for i in range(len(out)):  # a slew limiter: a sequential scan, cheap at frame counts
+        if i > 0:
+            last = out[i - 1]
+        if last is None:
+            continue
+        step = out[i] - last
         size = float(np.linalg.norm(step))
         if size > max_step:
-            out[i] = out[i - 1] + step * (max_step / size)
+            out[i] = last + step * (max_step / size)
+    return out
+
+
+def sway_phases(params: dict, rng: np.random.Generator) -> list[np.ndarray]:
+    """The seeded phases of the idle sway, one array an axis, drawn in axis order."""
+    return [rng.uniform(0.0, 2.0 * np.pi, size=len(params["sway"][name]["frequencies"]))
+            for name in AXES]
+
+
+def raw_angles(times: np.ndarray, phases: list[np.ndarray], nodding: list, params: dict,
+               expressiveness: float) -> np.ndarray:
+    """(frames, 3) sway + nods on the accents ``nodding`` (in time order), x expressiveness,
+    before the limits; a nod away from ``times`` adds nothing."""
+    out = np.zeros((len(times), 3))
+    for axis, name in enumerate(AXES):
+        spec = params["sway"][name]
+        freqs = spec["frequencies"]
+        for f, phase in zip(freqs, phases[axis]):
+            out[:, axis] += spec["amplitude"] / len(freqs) * np.sin(2 * np.pi * f * times + phase)
+    nod = params["nod"]
+    for phone in nodding:
+        centre = phone.mid - nod["lead"]  # the head leads the voice
+        u = (times - (centre - 0.5 * nod["duration"])) / nod["duration"]
+        out[:, 0] += nod["amplitude"] * _pulse(u)
+    out *= expressiveness
     return out
 
 
@@ -82,22 +114,15 @@ def head_angles(times: np.ndarray, fps: Fraction, utterance: Utterance | None, p
     exceeds the axis amplitude; a nod is a raised-cosine dip of the face centred on an
     accented vowel. Both scale with ``expressiveness``.
     """
-    out = np.zeros((len(times), 3))
-    for axis, name in enumerate(AXES):
-        spec = params["sway"][name]
-        freqs = spec["frequencies"]
-        phases = rng.uniform(0.0, 2.0 * np.pi, size=len(freqs))
-        for f, phase in zip(freqs, phases):
-            out[:, axis] += spec["amplitude"] / len(freqs) * np.sin(2 * np.pi * f * times + phase)
-    nod = params["nod"]
-    if nods:
-        for phone in accents(utterance, 1, nod["min_gap"]):
-            centre = phone.mid - nod["lead"]  # the head leads the voice
-            u = (times - (centre - 0.5 * nod["duration"])) / nod["duration"]
-            out[:, 0] += nod["amplitude"] * _pulse(u)
-    out *= expressiveness
-    max_step = params["max_speed"] * fps.denominator / fps.numerator
-    return _limit(out, params["max_angle"], max_step)
+    phases = sway_phases(params, rng)
+    nodding = accents(utterance, 1, params["nod"]["min_gap"]) if nods else []
+    out = raw_angles(times, phases, nodding, params, expressiveness)
+    return _limit(out, params["max_angle"], max_step(params, fps))
+
+
+def max_step(params: dict, fps: Fraction) -> float:
+    """The largest change of the head's rotation a frame, in degrees."""
+    return params["max_speed"] * fps.denominator / fps.numerator
 
 
 def joint_motion(angles: np.ndarray, params: dict) -> JointMotion:

@@ -1,0 +1,77 @@
+"""Lip sync as JSON lines: phoneme messages on stdin, frame messages on stdout as they become final.
+
+Reads one client message a line (data/stream-protocol.schema.json, diviseme.StreamProtocol.1:
+phonemes, text, end, reset) and writes the server's messages a line each (ready, frame,
+audio, error, end), flushing as every frame becomes final, so it can sit in a pipe behind
+a speech engine. The frames are those `diviseme generate` writes for the same utterance,
+bit for bit. A message that cannot be used gets an error line naming its field and the
+stream goes on; at the end of the input an open utterance is ended. See docs/real-time.md.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from . import common
+from .shot_options import add_motion_options, settings_from_args
+
+EPILOG = """\
+examples:
+  echo '{"type":"phonemes","phones":[{"phone":"h","start":0,"end":0.08},{"phone":"@U","start":0.08,"end":0.3}]}' \\
+      | diviseme stream --no-motion
+  diviseme stream --method cohen-massaro --fps 30 < messages.jsonl > frames.jsonl
+  echo '{"type":"text","text":"Hello, world."}' | diviseme stream --frames-only
+"""
+
+
+def build_parser():
+    p = common.parser("stream", __doc__, EPILOG)
+    common.add_generator_options(p)
+    add_motion_options(p)
+    p.add_argument("--frames-only", action="store_true",
+                   help="leave out the audio messages of text lines (frames only)")
+    p.add_argument("--schema", action="store_true",
+                   help="print the protocol's JSON Schema and exit")
+    return p
+
+
+def _body(args) -> int:
+    from ..pipeline import Source
+    from ..stream.protocol import Session, schema
+
+    if args.schema:
+        common.write_stdout(json.dumps(schema(), indent=2) + "\n")
+        return 0
+    settings = settings_from_args(args, Source("text", None, "", unknown=args.unknown))
+    session = Session(settings)
+    out = sys.stdout
+
+    def send(messages) -> None:
+        for m in messages:
+            if args.frames_only and m["type"] == "audio":
+                continue
+            out.write(json.dumps(m, separators=(",", ":")) + "\n")
+        out.flush()
+
+    send([session.ready()])
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        send(session.handle(line))
+    if session.open:
+        send(session.handle({"type": "end"}))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    if hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # piping into head ends quietly
+    args = build_parser().parse_args(argv)
+    return common.run("stream", _body, args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

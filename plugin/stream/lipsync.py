@@ -1,0 +1,278 @@
+"""Stream: timed phonemes in as they arrive, every frame out as soon as it is final.
+
+A Stream is made from ShotSettings (method, fps, start frame, database, reduction, the
+living head) and gives, frame by frame, exactly what diviseme.pipeline.make_tracks gives
+for the whole line: the same float32 weights, the same joint rotations, bit for bit,
+however the phones are split into pushes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from fractions import Fraction
+
+import numpy as np
+
+from ..errors import InputError
+from ..phonemes import PAUSE
+from ..tracks import frame_times
+from ..utterance import Phone, PhoneChecker, Utterance
+from .frames import Frame, phoneme_at
+
+__all__ = ["Latency", "Stream"]
+
+
+@dataclass(frozen=True)
+class Latency:
+    """How far ahead of a frame the phones must be known before it comes out.
+
+    ``bound_s``: the stated bound in seconds (None where the method's look-ahead is a
+    number of phones, not of seconds: the di-viseme method waits for the next vowel or
+    pause after a frame's consonants); ``seconds`` and ``frames``: the most this stream
+    has needed so far.
+    """
+
+    seconds: float
+    frames: int
+    bound_s: float | None
+    rule: str
+
+
+class Stream:
+    """Lip sync for phonemes as they arrive: ``push``/``push_many`` return the frames that
+    became final, ``end`` the rest of the line."""
+
+    def __init__(self, settings=None, *, living_head: bool = True, database=None,
+                 unknown: str | None = None):
+        from ..pipeline.settings import ShotSettings, Source
+        from ..pipeline.shot import living_head_options
+        from ..visemes import default_viseme_table
+
+        settings = settings or ShotSettings(source=Source(kind="text"))
+        self.settings = settings
+        self.method = settings.method
+        self.fps: Fraction = settings.fps
+        self.start_frame = int(settings.start_frame)
+        if database is None:
+            from ..database_file import load_database
+
+            database = load_database(settings.database) if settings.database else None
+        if database is None:
+            from ..database import default_database
+
+            database = default_database()
+        self.db, self.table = database, default_viseme_table()
+        self.reduction = None
+        if self.method == "diviseme":
+            from .mouth import DivisemeMouth
+
+            if settings.reduction:
+                from ..reduction import default_reduction
+
+                self.reduction = default_reduction()
+            self.mouth = DivisemeMouth(self.db, self.table, None, self.fps)
+            self._rule = ("the next vowel or pause after the consonants that follow a frame "
+                          "(and its word's end where stress is read from the words), "
+                          "+ 3 frames")
+            mouth_bound = None
+        else:
+            from .mouth import DominanceMouth
+
+            self.mouth = DominanceMouth(self.db, self.table, None, self.fps)
+            mouth_bound = self.mouth.ahead
+            self._rule = (f"{mouth_bound:.3f} s: the longest reach of a dominance before its "
+                          "centre (where it falls to 'negligible')")
+        options = living_head_options(settings.living_head) if living_head else None
+        self.living = None
+        if options is not None:
+            from .living import LivingHead
+
+            self.living = LivingHead(self.fps, list(self.db.au_names), **options)
+            self._rule += (f"; living head: {self.living.ahead:.3f} s before an accented "
+                           "vowel, and a blink's length where one starts")
+            mouth_bound = None if mouth_bound is None else max(mouth_bound, self.living.ahead)
+        self._bound = mouth_bound
+        self.au_names = tuple(self.db.au_names) + (tuple(self.living.names) if self.living else ())
+        self.joint_names = tuple(self.living.joint_names) if self.living else ()
+        self.checker = PhoneChecker(unknown=unknown or settings.source.unknown)
+        self.words: list[str] = []
+        self._word_key = None
+        self._starts: list[float] = []
+        self._stressed = 0  # phones before it have their final stress
+        self._scales: list[float] = []
+        self._next = 0  # index of the next frame to give
+        self._ahead = 0.0
+        self.ended = False
+        self.step = self.fps.denominator / self.fps.numerator
+
+    # -- input ------------------------------------------------------------------------
+
+    @property
+    def phones(self) -> list[Phone]:
+        return self.checker.phones
+
+    def pending(self) -> int:
+        """Phones that reach past the last frame given (their frames are still to come)."""
+        import bisect
+
+        return len(self._starts) - max(bisect.bisect_right(self._starts, self._next * self.step) - 1, 0)
+
+    @property
+    def latency(self) -> Latency:
+        return Latency(self._ahead, math.ceil(self._ahead / self.step - 1e-9), self._bound,
+                       self._rule)
+
+    def push(self, phone: str | Phone, start: float | None = None, end: float | None = None,
+             *, stress: int | None = None, word: str | None = None,
+             word_index: int | None = None) -> list[Frame]:
+        """One phone (SAMPA) from ``start`` to ``end`` s; ``word`` is the text of the word
+        it belongs to (a new word starts where ``word_index``, else the text, changes)."""
+        self.add(phone, start, end, stress, word, word_index)
+        return self.advance()
+
+    def push_many(self, chunk) -> list[Frame]:
+        """Several phones: Phone objects, (phone, start, end) tuples or dicts with the
+        keys of ``push``."""
+        for item in chunk:
+            if isinstance(item, Phone):
+                self.add(item, None, None, None, None, None)
+            elif isinstance(item, dict):
+                self.add(item.get("phone"), item.get("start"), item.get("end"),
+                          item.get("stress"), item.get("word"), item.get("word_index"))
+            else:
+                self.add(*item, None, None, None)
+        return self.advance()
+
+    def push_utterance_phones(self, phones, words) -> list[Frame]:
+        """Phones of an Utterance (their ``word`` an index into ``words``)."""
+        for p in phones:
+            text = words[p.word] if p.word is not None and p.word < len(words) else None
+            self.add(replace(p, word=None), None, None, None, text,
+                      p.word if text is not None else None)
+        return self.advance()
+
+    def end(self) -> list[Frame]:
+        """The end of the line: every frame still to come."""
+        if self.ended:
+            return []
+        if not self.phones or all(p.symbol == PAUSE for p in self.phones):
+            raise InputError("the utterance holds only silence: no phonemes to animate")
+        self.ended = True
+        return self.advance()
+
+    def add(self, phone, start=None, end=None, stress=None, word=None, word_index=None) -> None:
+        """Take one phone as ``push`` does, without making frames (``advance`` makes them)."""
+        if self.ended:
+            raise InputError("the line has ended: start a new stream for the next one")
+        if isinstance(phone, Phone):
+            p = phone
+        else:
+            if not isinstance(phone, str) or not phone:
+                raise InputError(f"phone {phone!r}: give a SAMPA symbol")
+            for name, value in (("start", start), ("end", end)):
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InputError(f"phone {phone!r}: {name} {value!r} is not a number (seconds)")
+            if stress is not None and (isinstance(stress, bool) or stress not in (0, 1, 2)):
+                raise InputError(f"phone {phone!r}: stress {stress!r} must be 0, 1 or 2")
+            p = Phone(phone, float(start), float(end), stress)
+        if word is not None:
+            if not isinstance(word, str):
+                raise InputError(f"phone {p.symbol!r}: word {word!r} must be text")
+            key = ("index", word_index) if word_index is not None else ("text", word)
+            if key != self._word_key or not self.words:
+                self.words.append(word)
+                self._word_key = key
+            p = replace(p, word=len(self.words) - 1)
+        else:
+            self._word_key = None
+            p = replace(p, word=None)
+        self.checker.add(p)
+        for q in self.phones[len(self._starts):]:
+            self._starts.append(q.start)
+
+    # -- output -----------------------------------------------------------------------
+
+    def _stress_final(self) -> int:
+        """Mark the stress of the words now complete; the index of the first phone whose
+        stress or reduction may still change."""
+        phones = self.phones
+        n = len(phones)
+        if self.ended:
+            upto = n
+        else:
+            upto = n
+            last = phones[-1].word
+            if last is not None and self.reduction is not None:
+                while upto > 0 and phones[upto - 1].word == last:
+                    upto -= 1
+        if self.reduction is not None and upto > self._stressed:
+            chunk = phones[self._stressed:upto]
+            if any(p.word is not None for p in chunk):
+                from ..speech.stress import mark_stress
+
+                marked = mark_stress(Utterance(tuple(chunk), self.words))
+                phones[self._stressed:upto] = list(marked.phones)
+            self._scales.extend(self._scale(phones[self._stressed:upto]))
+            self._stressed = upto
+        return upto
+
+    def _scale(self, chunk) -> np.ndarray:
+        words = [p.word for p in chunk if p.word is not None]
+        lo = min(words) if words else 0
+        hi = max(words) + 1 if words else 0
+        sub = [p if p.word is None else replace(p, word=p.word - lo) for p in chunk]
+        return self.reduction.phone_scales(Utterance(tuple(sub), tuple(self.words[lo:hi])))
+
+    def advance(self) -> list[Frame]:
+        """The frames that the phones taken so far make final, not given before."""
+        phones = self.phones
+        if not phones:
+            return []
+        upto = self._stress_final()
+        scale = self._scales if self.reduction is not None else None
+        limit = self.mouth.update(phones, scale, upto, self.ended)
+        duration = None
+        count = None
+        if self.ended:
+            count = len(frame_times(phones[-1].end, self.fps))
+            duration = float(count - 1) * self.step
+        if self.living is not None:
+            open_pause = (not self.ended) and phones[-1].symbol == PAUSE
+            fed = min(upto, len(phones) - 1) if open_pause else upto
+            limit = min(limit, self.living.feed(phones, fed, phones[-1].end, duration))
+        last = count if count is not None else self._frames_before(limit)
+        if last <= self._next:
+            return []
+        times = np.arange(self._next, last, dtype=np.float64) * self.step
+        if self.method == "diviseme":
+            speech = self.mouth.weights(times)
+        else:
+            speech = self.mouth.weights_for(phones, times)
+        rotations = None
+        if self.living is not None:
+            weights, rotations = self.living.frames(times, speech)
+        else:
+            weights = speech
+        if not self.ended:
+            self._ahead = max(self._ahead, phones[-1].end - float(times[0]))
+        out = []
+        for k, t in enumerate(times.tolist()):
+            out.append(Frame(self.start_frame + self._next + k, t,
+                             phoneme_at(self._starts, phones, t), weights[k], self.au_names,
+                             None if rotations is None else rotations[k], self.joint_names))
+        self._next = last
+        return out
+
+    def _frames_before(self, limit: float) -> int:
+        """The number of frames whose time is before ``limit``."""
+        if limit == math.inf:  # pragma: no cover - only once ended
+            raise AssertionError("an open line has no last frame")
+        if limit <= 0:
+            return 0
+        k = int(math.ceil(limit / self.step))
+        while k > 0 and float(k - 1) * self.step >= limit:
+            k -= 1
+        while float(k) * self.step < limit:
+            k += 1
+        return k

@@ -1,0 +1,277 @@
+"""The stream protocol: client messages checked against data/stream-protocol.schema.json,
+and a Session that answers them with server messages (ready, frame, audio, error, end).
+
+`diviseme stream` (JSON lines) and `diviseme serve` (WebSocket) both run a Session per
+client; it never raises for what a client sends: every problem is an error message
+naming the field, and the session goes on.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import time
+from functools import lru_cache
+
+from ..datafiles import bundled
+from ..errors import DivisemeError, InputError, UnknownPhonemeError
+from ..utterance import GAP_TOLERANCE
+
+SCHEMA = "diviseme.StreamProtocol"
+PROTOCOL = f"{SCHEMA}.1"
+CLIENT_TYPES = ("text", "phonemes", "end", "reset")
+#: phones that may wait for their frames, and phones in one utterance (memory bounds)
+MAX_PENDING_PHONES = 512
+MAX_UTTERANCE_PHONES = 200_000
+#: seconds of audio in one audio message
+AUDIO_CHUNK_S = 0.1
+
+__all__ = ["PROTOCOL", "ProtocolError", "Session", "check_client", "schema"]
+
+
+class ProtocolError(InputError):
+    """A client message that cannot be used; ``field`` is its JSON path (phones[3].start)."""
+
+    def __init__(self, message: str, field: str | None = None):
+        self.field = field
+        super().__init__(message, field)
+
+
+@lru_cache(maxsize=1)
+def schema() -> dict:
+    return bundled("stream-protocol.schema.json", SCHEMA)
+
+
+@lru_cache(maxsize=8)
+def _validator(name: str):
+    import jsonschema
+
+    doc = schema()
+    root = {"$defs": doc["$defs"], "$ref": f"#/$defs/{name}"}
+    return jsonschema.Draft202012Validator(root)
+
+
+def _path(error) -> str | None:
+    out = ""
+    for part in error.absolute_path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or None
+
+
+def check(message, name: str) -> None:
+    """Raise ProtocolError naming the first field of ``message`` that ``$defs/name`` refuses."""
+    errors = sorted(_validator(name).iter_errors(message), key=lambda e: list(e.absolute_path))
+    if errors:
+        e = errors[0]
+        field = _path(e)
+        if e.validator == "required":
+            missing = e.message.split("'")[1] if "'" in e.message else None
+            field = f"{field}.{missing}" if field and missing else (missing or field)
+        elif e.validator == "additionalProperties" and "'" in e.message:
+            extra = e.message.split("'")[1]
+            field = f"{field}.{extra}" if field else extra
+        raise ProtocolError(f"{field or 'message'}: {e.message}", field)
+
+
+def check_client(line: str | bytes | dict) -> dict:
+    """A client message parsed and checked; raises ProtocolError."""
+    if isinstance(line, dict):
+        message = line
+    else:
+        try:
+            message = json.loads(line)
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ProtocolError(f"not valid JSON: {exc}") from None
+    if not isinstance(message, dict):
+        raise ProtocolError("a message must be a JSON object with a 'type'")
+    kind = message.get("type")
+    if kind not in CLIENT_TYPES:
+        raise ProtocolError(f"type {kind!r}: use one of {', '.join(CLIENT_TYPES)}", "type")
+    check(message, kind)
+    return message
+
+
+def error_message(exc: DivisemeError, field: str | None = None) -> dict:
+    field = getattr(exc, "field", None) or field
+    return {"type": "error", "field": field, "message": exc.message}
+
+
+class Session:
+    """One client's utterances: messages in, server messages out (frames as they become final).
+
+    ``max_ahead_s``: how far (in the utterance's own time) phones may run ahead of the wall
+    clock since the utterance's first phones came (None: no limit, for pipes).
+    """
+
+    def __init__(self, settings=None, *, living_head: bool = True,
+                 max_pending: int = MAX_PENDING_PHONES, max_phones: int = MAX_UTTERANCE_PHONES,
+                 max_ahead_s: float | None = None, clock=time.monotonic):
+        from .lipsync import Stream
+
+        self._make = lambda: Stream(settings, living_head=living_head)
+        self.stream = self._make()
+        self.settings = self.stream.settings
+        self.max_pending, self.max_phones = max_pending, max_phones
+        self.max_ahead_s, self.clock = max_ahead_s, clock
+        self._t0 = None
+        self._sent = 0
+
+    @property
+    def open(self) -> bool:
+        """True while an utterance has phones and has not ended."""
+        return bool(self.stream.phones) and not self.stream.ended
+
+    def ready(self) -> dict:
+        s = self.stream
+        lat = s.latency
+        out = {"type": "ready", "protocol": PROTOCOL,
+               "fps": f"{s.fps.numerator}/{s.fps.denominator}", "start_frame": s.start_frame,
+               "method": s.method, "au_names": list(s.au_names),
+               "latency": {"bound_s": lat.bound_s, "rule": lat.rule},
+               "max_pending_phones": self.max_pending}
+        if s.joint_names:
+            out["joint_names"] = list(s.joint_names)
+        return out
+
+    def handle(self, line) -> list[dict]:
+        """The server's answer to one client message (a JSON text or a parsed object)."""
+        try:
+            message = check_client(line)
+        except ProtocolError as exc:
+            return [error_message(exc)]
+        kind = message["type"]
+        try:
+            if kind == "phonemes":
+                return self._phonemes(message["phones"])
+            if kind == "end":
+                return self._end()
+            if kind == "reset":
+                self._restart()
+                return [self.ready()]
+            return self._text(message)
+        except DivisemeError as exc:
+            self._restart()
+            return [error_message(exc), self.ready()]
+
+    def _restart(self) -> None:
+        self.stream = self._make()
+        self._t0 = None
+        self._sent = 0
+
+    def _frames(self, frames) -> list[dict]:
+        self._sent += len(frames)
+        return [f.to_message() for f in frames]
+
+    def _phonemes(self, phones: list[dict]) -> list[dict]:
+        stream = self.stream
+        if stream.ended:  # pragma: no cover - a new stream starts after every end
+            self._restart()
+            stream = self.stream
+        if self._t0 is None:
+            self._t0 = self.clock()
+        out: list[dict] = []
+        for i, item in enumerate(phones):
+            field = f"phones[{i}]"
+            problem = self._problem(item, field)
+            if problem is not None:
+                out.append(problem)
+                break
+            try:
+                stream.add(item["phone"], item["start"], item["end"], item.get("stress"),
+                            item.get("word"), item.get("word_index"))
+            except UnknownPhonemeError as exc:
+                out.append(error_message(exc, f"{field}.phone"))
+                break
+            except InputError as exc:
+                out.append(error_message(exc, f"{field}.end"))
+                break
+        frames = self._frames(stream.advance())
+        out = frames + out
+        pending = stream.pending()
+        if pending > self.max_pending:
+            self._restart()
+            out.append({"type": "error", "field": "phones",
+                        "message": f"{pending} phones wait for their frames (at most "
+                                   f"{self.max_pending}): the utterance is dropped; end "
+                                   "utterances or send vowels and pauses"})
+            out.append(self.ready())
+        return out
+
+    def _problem(self, item: dict, field: str) -> dict | None:
+        """An error message for a phone that breaks the order or the limits, else None."""
+        stream = self.stream
+        if len(stream.phones) >= self.max_phones:
+            return {"type": "error", "field": field,
+                    "message": f"the utterance has {self.max_phones} phones, the most one may "
+                               "hold: send end and start the next"}
+        previous = stream.checker.previous_end
+        if item["start"] < previous - GAP_TOLERANCE:
+            return {"type": "error", "field": f"{field}.start",
+                    "message": f"starts at {item['start']:g} s, before the previous phone ends "
+                               f"({previous:g} s): phones must be in order and not overlap"}
+        if item["end"] <= item["start"]:
+            return {"type": "error", "field": f"{field}.end",
+                    "message": f"ends at {item['end']:g} s, not after its start "
+                               f"({item['start']:g} s)"}
+        if self.max_ahead_s is not None:
+            elapsed = self.clock() - self._t0
+            if item["end"] > elapsed + self.max_ahead_s:
+                return {"type": "error", "field": f"{field}.end",
+                        "message": f"ends at {item['end']:g} s, {item['end'] - elapsed:.2f} s "
+                                   f"ahead of real time (at most {self.max_ahead_s:g} s ahead): "
+                                   "send phones as they are spoken"}
+        return None
+
+    def _end(self) -> list[dict]:
+        stream = self.stream
+        if not stream.phones:
+            return [{"type": "error", "field": "type", "message": "end without phones: "
+                     "nothing to end"}]
+        out = self._frames(stream.end())
+        first = stream.start_frame
+        out.append({"type": "end", "frames": self._sent, "first_frame": first,
+                    "last_frame": first + self._sent - 1})
+        self._restart()
+        out.append(self.ready())
+        return out
+
+    def _text(self, message: dict) -> list[dict]:
+        """Speak a line: its audio in chunks, each followed by the frames it made final."""
+        if self.open:
+            return [{"type": "error", "field": "type",
+                     "message": "text while an utterance of phonemes is open: send end or reset "
+                                "first"}]
+        from ..speech.synthesis import speak
+
+        speech = speak(message["text"], voice=message.get("voice", "en"),
+                       rate=message.get("rate"), source="text message")
+        return list(self.speak(speech))
+
+    def speak(self, speech):
+        """Server messages for a spoken line: audio chunks and the frames the phones that
+        have sounded by each chunk's end make final, then end."""
+        import numpy as np
+
+        u = speech.utterance
+        audio = speech.audio
+        rate = audio.rate
+        pcm = np.clip(np.round(np.asarray(audio.samples, dtype=np.float64) * 32768.0),
+                      -32768, 32767).astype("<i2")
+        step = max(int(rate * AUDIO_CHUNK_S), 1)
+        stream = self.stream
+        phones = list(u.phones)
+        k = 0
+        for at in range(0, len(pcm), step):
+            piece = pcm[at:at + step]
+            yield {"type": "audio", "rate": rate, "start": at / rate, "samples": len(piece),
+                   "encoding": "pcm_s16le", "data": base64.b64encode(piece.tobytes()).decode()}
+            until = (at + len(piece)) / rate
+            j = k
+            while j < len(phones) and phones[j].start < until:
+                j += 1
+            if j > k:
+                yield from self._frames(stream.push_utterance_phones(phones[k:j], u.words))
+                k = j
+        if k < len(phones):
+            yield from self._frames(stream.push_utterance_phones(phones[k:], u.words))
+        yield from self._end()
