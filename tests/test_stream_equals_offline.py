@@ -131,3 +131,27 @@ def test_when_a_stream_holds_only_silence_then_its_end_says_so():
     stream.push("_", 0.0, 0.5)
     with pytest.raises(InputError, match="only silence"):
         stream.end()
+
+
+@pytest.mark.parametrize("size", [1, 2, 5])
+def test_when_some_vowels_of_a_word_lack_stress_then_the_stream_reads_them_as_offline(size):
+    from dataclasses import replace
+
+    from diviseme.phonemes import PAUSE
+    from diviseme.utterance import Utterance
+
+    u = _utterance(LINES[0])
+    vowels = [i for i, p in enumerate(u.phones) if p.stress is not None]
+    phones = list(u.phones)
+    for i in vowels[1::2]:  # every other vowel unmarked: eSpeak NG reads those words
+        phones[i] = replace(phones[i], stress=None)
+    mixed = Utterance(tuple(phones), u.words)
+    assert any(p.stress is None and p.symbol != PAUSE and p.word is not None for p in phones)
+    config = _settings(living=True, seed=9)
+    offline = offline_frames(make_tracks(config, mixed))
+    stream = Stream(config)
+    out = []
+    for i in range(0, len(phones), size):
+        out += stream.push_utterance_phones(phones[i:i + size], mixed.words)
+    out += stream.end()
+    _assert_same(out, offline)

@@ -21,6 +21,7 @@ COMMANDS = {
     "preview": "preview",
     "say": "say",
     "stream": "stream",
+    "serve": "serve",
     "sync": "sync",
     "retime": "retime",
     "export": "export",

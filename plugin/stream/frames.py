@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import bisect
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..phonemes import PAUSE
 
-__all__ = ["Frame", "offline_frames", "phoneme_at"]
+__all__ = ["Frame", "FrameRun", "offline_frames", "phoneme_at"]
 
 
 @dataclass(frozen=True)
@@ -33,15 +34,58 @@ class Frame:
         written with the fewest digits that read back as the same float32."""
         out = {"type": "frame", "frame": self.frame, "time": float(self.time),
                "phoneme": self.phoneme,
-               "weights": {n: _short(w) for n, w in zip(self.au_names, self.weights)}}
+               "weights": dict(zip(self.au_names, _shorts(self.weights)))}
         if self.rotations is not None:
-            out["joints"] = {n: [_short(x) for x in q]
-                             for n, q in zip(self.joint_names, self.rotations)}
+            out["joints"] = {n: _shorts(q) for n, q in zip(self.joint_names, self.rotations)}
         return out
 
 
-def _short(value) -> float:
-    return float(np.format_float_positional(np.float32(value), unique=True, trim="-"))
+class FrameRun(Sequence):
+    """Consecutive frames as arrays (what a push returns); reads as a sequence of Frame,
+    each made when it is asked for."""
+
+    def __init__(self, first: int, times: np.ndarray, weights: np.ndarray, au_names,
+                 phone: np.ndarray, phones, rotations=None, joint_names=()):
+        self.first, self.times, self.weights = first, times, weights
+        self.au_names, self.joint_names = tuple(au_names), tuple(joint_names)
+        self.phone, self.phones, self.rotations = phone, phones, rotations
+
+    @property
+    def frames(self) -> np.ndarray:
+        return self.first + np.arange(len(self.times), dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        t = float(self.times[i])
+        k = int(self.phone[i])
+        p = self.phones[k] if k >= 0 else None
+        phoneme = None if p is None or t > p.end or p.symbol == PAUSE else p.symbol
+        return Frame(self.first + i, t, phoneme, self.weights[i], self.au_names,
+                     None if self.rotations is None else self.rotations[i], self.joint_names)
+
+
+_SHORT: dict[float, float] = {0.0: 0.0, 1.0: 1.0}
+
+
+def _shorts(values: np.ndarray) -> list[float]:
+    """float32 values as the shortest floats that read back as them (cached: weights repeat)."""
+    out = []
+    for v in values.tolist():  # each float32 exactly, as a Python float
+        s = _SHORT.get(v)
+        if s is None:
+            s = float(str(np.float32(v)))
+            if len(_SHORT) < 1 << 16:
+                _SHORT[v] = s
+        out.append(s)
+    return out
 
 
 def phoneme_at(starts: list[float], phones, t: float) -> str | None:

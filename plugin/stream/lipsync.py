@@ -8,6 +8,7 @@ however the phones are split into pushes.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, replace
 from fractions import Fraction
@@ -18,9 +19,15 @@ from ..errors import InputError
 from ..phonemes import PAUSE
 from ..tracks import frame_times
 from ..utterance import Phone, PhoneChecker, Utterance
-from .frames import Frame, phoneme_at
+from .frames import FrameRun
 
 __all__ = ["Latency", "Stream"]
+
+
+def _is_vowel(symbol: str) -> bool:
+    from ..reduction import _is_vowel as vowel
+
+    return vowel(symbol)
 
 
 @dataclass(frozen=True)
@@ -114,8 +121,6 @@ class Stream:
 
     def pending(self) -> int:
         """Phones that reach past the last frame given (their frames are still to come)."""
-        import bisect
-
         return len(self._starts) - max(bisect.bisect_right(self._starts, self._next * self.step) - 1, 0)
 
     @property
@@ -125,13 +130,13 @@ class Stream:
 
     def push(self, phone: str | Phone, start: float | None = None, end: float | None = None,
              *, stress: int | None = None, word: str | None = None,
-             word_index: int | None = None) -> list[Frame]:
+             word_index: int | None = None) -> FrameRun:
         """One phone (SAMPA) from ``start`` to ``end`` s; ``word`` is the text of the word
         it belongs to (a new word starts where ``word_index``, else the text, changes)."""
         self.add(phone, start, end, stress, word, word_index)
         return self.advance()
 
-    def push_many(self, chunk) -> list[Frame]:
+    def push_many(self, chunk) -> FrameRun:
         """Several phones: Phone objects, (phone, start, end) tuples or dicts with the
         keys of ``push``."""
         for item in chunk:
@@ -144,7 +149,7 @@ class Stream:
                 self.add(*item, None, None, None)
         return self.advance()
 
-    def push_utterance_phones(self, phones, words) -> list[Frame]:
+    def push_utterance_phones(self, phones, words) -> FrameRun:
         """Phones of an Utterance (their ``word`` an index into ``words``)."""
         for p in phones:
             text = words[p.word] if p.word is not None and p.word < len(words) else None
@@ -152,10 +157,10 @@ class Stream:
                       p.word if text is not None else None)
         return self.advance()
 
-    def end(self) -> list[Frame]:
+    def end(self) -> FrameRun:
         """The end of the line: every frame still to come."""
         if self.ended:
-            return []
+            return self._empty()
         if not self.phones or all(p.symbol == PAUSE for p in self.phones):
             raise InputError("the utterance holds only silence: no phonemes to animate")
         self.ended = True
@@ -198,21 +203,26 @@ class Stream:
         stress or reduction may still change."""
         phones = self.phones
         n = len(phones)
-        if self.ended:
-            upto = n
-        else:
-            upto = n
-            last = phones[-1].word
-            if last is not None and self.reduction is not None:
-                while upto > 0 and phones[upto - 1].word == last:
-                    upto -= 1
+        upto = n
+        last = phones[-1].word
+        if not self.ended and last is not None and self.reduction is not None:
+            # eSpeak NG's reading of the word gives its unmarked vowels their stress, by
+            # their place among the word's vowels: they wait for the word's end
+            k = n
+            while k > 0 and phones[k - 1].word == last:
+                k -= 1
+                if phones[k].stress is None and _is_vowel(phones[k].symbol):
+                    upto = k
         if self.reduction is not None and upto > self._stressed:
-            chunk = phones[self._stressed:upto]
+            lo = self._stressed  # from the start of its word: a word is read whole
+            while lo > 0 and phones[lo].word is not None and phones[lo - 1].word == phones[lo].word:
+                lo -= 1
+            chunk = phones[lo:upto]
             if any(p.word is not None for p in chunk):
                 from ..speech.stress import mark_stress
 
                 marked = mark_stress(Utterance(tuple(chunk), self.words))
-                phones[self._stressed:upto] = list(marked.phones)
+                phones[lo:upto] = list(marked.phones)
             self._scales.extend(self._scale(phones[self._stressed:upto]))
             self._stressed = upto
         return upto
@@ -224,11 +234,11 @@ class Stream:
         sub = [p if p.word is None else replace(p, word=p.word - lo) for p in chunk]
         return self.reduction.phone_scales(Utterance(tuple(sub), tuple(self.words[lo:hi])))
 
-    def advance(self) -> list[Frame]:
+    def advance(self) -> FrameRun:
         """The frames that the phones taken so far make final, not given before."""
         phones = self.phones
         if not phones:
-            return []
+            return self._empty()
         upto = self._stress_final()
         scale = self._scales if self.reduction is not None else None
         limit = self.mouth.update(phones, scale, upto, self.ended)
@@ -243,7 +253,7 @@ class Stream:
             limit = min(limit, self.living.feed(phones, fed, phones[-1].end, duration))
         last = count if count is not None else self._frames_before(limit)
         if last <= self._next:
-            return []
+            return self._empty()
         times = np.arange(self._next, last, dtype=np.float64) * self.step
         if self.method == "diviseme":
             speech = self.mouth.weights(times)
@@ -256,13 +266,17 @@ class Stream:
             weights = speech
         if not self.ended:
             self._ahead = max(self._ahead, phones[-1].end - float(times[0]))
-        out = []
-        for k, t in enumerate(times.tolist()):
-            out.append(Frame(self.start_frame + self._next + k, t,
-                             phoneme_at(self._starts, phones, t), weights[k], self.au_names,
-                             None if rotations is None else rotations[k], self.joint_names))
+        lo = max(bisect.bisect_right(self._starts, float(times[0])) - 1, 0)
+        index = np.searchsorted(np.asarray(self._starts[lo:]), times, side="right") - 1 + lo
+        out = FrameRun(self.start_frame + self._next, times, weights, self.au_names, index,
+                       phones, rotations, self.joint_names)
         self._next = last
         return out
+
+    def _empty(self) -> FrameRun:
+        return FrameRun(self.start_frame + self._next, np.zeros(0),
+                        np.zeros((0, len(self.au_names)), np.float32), self.au_names,
+                        np.zeros(0, np.int64), self.phones)
 
     def _frames_before(self, limit: float) -> int:
         """The number of frames whose time is before ``limit``."""

@@ -87,8 +87,38 @@ def check_client(line: str | bytes | dict) -> dict:
     kind = message.get("type")
     if kind not in CLIENT_TYPES:
         raise ProtocolError(f"type {kind!r}: use one of {', '.join(CLIENT_TYPES)}", "type")
-    check(message, kind)
+    if not (kind == "phonemes" and _plain_phonemes(message)):
+        check(message, kind)
     return message
+
+
+_PHONE_KEYS = frozenset(("phone", "start", "end", "stress", "word", "word_index"))
+
+
+def _seconds(x) -> bool:
+    return type(x) in (int, float) and 0 <= x <= 86400
+
+
+def _plain_phonemes(message: dict) -> bool:
+    """True for a phonemes message that the schema takes, checked quickly (the common case);
+    anything else goes through the schema, which names what is wrong."""
+    phones = message.get("phones")
+    if len(message) != 2 or type(phones) is not list or len(phones) > 4096:
+        return False
+    for p in phones:
+        if type(p) is not dict or not _PHONE_KEYS.issuperset(p):
+            return False
+        phone = p.get("phone")
+        if type(phone) is not str or not phone or not _seconds(p.get("start")) or \
+                not _seconds(p.get("end")):
+            return False
+        if "stress" in p and p["stress"] not in (0, 1, 2) or type(p.get("stress", 0)) is not int:
+            return False
+        if "word" in p and type(p["word"]) is not str:
+            return False
+        if "word_index" in p and (type(p["word_index"]) is not int or p["word_index"] < 0):
+            return False
+    return True
 
 
 def error_message(exc: DivisemeError, field: str | None = None) -> dict:

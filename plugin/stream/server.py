@@ -1,0 +1,188 @@
+"""The WebSocket server of `diviseme serve`: one protocol Session per client, on asyncio.
+
+Each WebSocket text message is one client message of diviseme.StreamProtocol.1; the
+answers go back one server message a WebSocket message, as soon as they are made. A bad
+message gets an error naming its field and the connection goes on; a client that goes away
+mid-utterance takes its session with it. What one client can make the server hold is
+bounded: a message is at most MAX_MESSAGE bytes, the session's limits (protocol.py) bound
+its phones, and a client that does not read its frames is held back by the socket's write
+limit rather than queued for without end.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+from collections.abc import Callable
+
+from .protocol import Session
+
+__all__ = ["MAX_MESSAGE", "StreamServer", "serve_forever", "serve_workers"]
+
+#: the largest client message, in bytes (a phonemes message of 4096 phones fits)
+MAX_MESSAGE = 1 << 20
+#: seconds a phone may run ahead of the wall clock (``--max-ahead``)
+MAX_AHEAD_S = 5.0
+
+
+def _dumps(message: dict) -> str:
+    return json.dumps(message, separators=(",", ":"))
+
+
+class StreamServer:
+    """Serves clients on ``host``:``port`` (0: a free port, read back from ``port``)."""
+
+    def __init__(self, settings=None, host: str = "127.0.0.1", port: int = 8765, *,
+                 max_ahead_s: float | None = MAX_AHEAD_S, living_head: bool = True,
+                 log: Callable[[str], None] | None = None, reuse_port: bool = False):
+        self.settings, self.host, self.port = settings, host, port
+        self.reuse_port = reuse_port
+        self.parent: int | None = None  # serve_workers: the pid whose end stops this worker
+        self.max_ahead_s, self.living_head = max_ahead_s, living_head
+        self.log = log or (lambda _m: None)
+        self.clients = 0
+        self._server = None
+        self._thread: threading.Thread | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stop: asyncio.Event | None = None
+
+    async def _handler(self, ws) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        session = Session(self.settings, living_head=self.living_head,
+                          max_ahead_s=self.max_ahead_s)
+        self.clients += 1
+        peer = getattr(ws, "remote_address", None)
+        try:
+            await ws.send(_dumps(session.ready()))
+            async for raw in ws:
+                if isinstance(raw, bytes):
+                    answers = [{"type": "error", "field": None,
+                                "message": "binary messages are not part of the protocol: send "
+                                           "JSON text messages"}]
+                elif '"text"' in raw:
+                    # a line to speak takes a while: off the loop, so other clients go on
+                    answers = await asyncio.to_thread(session.handle, raw)
+                else:
+                    answers = session.handle(raw)
+                for message in answers:
+                    await ws.send(_dumps(message))
+        except ConnectionClosed:
+            pass
+        finally:
+            self.clients -= 1
+            if session.open:
+                self.log(f"client {peer} left mid-utterance; its phones are dropped")
+
+    async def run(self, ready: Callable[[int], None] | None = None) -> None:
+        """Serve until ``stop``; ``ready`` is called with the port once listening."""
+        from websockets.asyncio.server import serve
+
+        self._loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        extra = {"reuse_port": True} if self.reuse_port else {}
+        async with serve(self._handler, self.host, self.port, max_size=MAX_MESSAGE,
+                         compression=None, **extra) as server:
+            self._server = server
+            self.port = server.sockets[0].getsockname()[1]
+            if ready:
+                ready(self.port)
+            if self.parent is not None:
+                asyncio.get_running_loop().create_task(self._watch_parent())
+            await self._stop.wait()
+
+    async def _watch_parent(self) -> None:
+        import os
+
+        while os.getppid() == self.parent:
+            await asyncio.sleep(1.0)
+        self._stop.set()
+
+    def stop(self) -> None:
+        if self._loop is not None and self._stop is not None:
+            self._loop.call_soon_threadsafe(self._stop.set)
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+
+    def start(self) -> int:
+        """Serve from a background thread (tests, benchmarks); returns the port."""
+        started = threading.Event()
+        failure: list[BaseException] = []
+
+        def main():
+            try:
+                asyncio.run(self.run(lambda _port: started.set()))
+            except BaseException as exc:  # pragma: no cover - reported to start()
+                failure.append(exc)
+                started.set()
+
+        self._thread = threading.Thread(target=main, name="diviseme-serve", daemon=True)
+        self._thread.start()
+        started.wait(timeout=30)
+        if failure:
+            raise failure[0]
+        return self.port
+
+
+def serve_forever(server: StreamServer, ready: Callable[[int], None] | None = None) -> None:
+    """Run ``server`` in this thread until interrupted."""
+    asyncio.run(server.run(ready))
+
+
+def serve_workers(make: Callable[[int], StreamServer], host: str, port: int, workers: int,
+                  ready: Callable[[int], None] | None = None) -> None:
+    """Serve from ``workers`` processes sharing one port (SO_REUSEPORT: the kernel spreads
+    the connections over them, a client staying with one), until interrupted.
+    ``make(port)`` builds each process's server."""
+    import multiprocessing
+    import os
+    import signal
+    import socket
+
+    holder = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
+    holder.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    holder.bind((host, port))  # holds the port (0: a free one) until the workers listen
+    port = holder.getsockname()[1]
+    context = multiprocessing.get_context("fork")
+    up = context.Event()
+    count = context.Value("i", 0)
+
+    parent = os.getpid()
+
+    def worker():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        server = make(port)
+        server.parent = parent  # the worker stops when the process that started it is gone
+
+        def listening(_port):
+            with count.get_lock():
+                count.value += 1
+                if count.value == workers:
+                    up.set()
+
+        serve_forever(server, listening)
+
+    procs = [context.Process(target=worker, name=f"diviseme-serve-{i}", daemon=True)
+             for i in range(workers)]
+    for proc in procs:
+        proc.start()
+
+    def stop(_signum, _frame):
+        raise SystemExit(0)
+
+    signal.signal(signal.SIGTERM, stop)  # terminate: the workers are stopped in finally
+    try:
+        up.wait(timeout=60)
+        holder.close()
+        if ready:
+            ready(port)
+        for proc in procs:
+            proc.join()
+    finally:
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in procs:
+            proc.join(timeout=10)

@@ -1,0 +1,125 @@
+"""`diviseme serve`: a real WebSocket server on a free loopback port, real clients."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from websockets.sync.client import connect
+
+from diviseme.pipeline.settings import LivingHead, ShotSettings, Source
+from diviseme.pipeline.shot import make_tracks
+from diviseme.readers import read_utterance
+from diviseme.stream import offline_frames
+from diviseme.stream.server import StreamServer
+
+REPO = Path(__file__).resolve().parent.parent
+LINE = REPO / "sample_stages" / "shots" / "all-visemes" / "input.json"
+SETTINGS = ShotSettings(source=Source(kind="text"), fps=30, living_head=LivingHead(seed=5))
+
+
+@pytest.fixture(scope="module")
+def server():
+    srv = StreamServer(SETTINGS, "127.0.0.1", 0, max_ahead_s=None)
+    port = srv.start()
+    yield srv, f"ws://127.0.0.1:{port}"
+    srv.stop()
+
+
+def _phones(u) -> list[dict]:
+    return [{"phone": p.symbol, "start": p.start, "end": p.end,
+             **({"stress": p.stress} if p.stress is not None else {}),
+             **({"word": u.words[p.word], "word_index": p.word} if p.word is not None else {})}
+            for p in u.phones]
+
+
+def _until(ws, kind: str) -> list[dict]:
+    out = []
+    while True:
+        m = json.loads(ws.recv(timeout=30))
+        out.append(m)
+        if m["type"] == kind:
+            return out
+
+
+def test_when_a_client_streams_phonemes_then_it_gets_the_offline_frames(server):
+    _, url = server
+    u = read_utterance(LINE)
+    phones = _phones(u)
+    with connect(url) as ws:
+        ready = json.loads(ws.recv(timeout=30))
+        assert ready["type"] == "ready" and ready["fps"] == "30/1"
+        for i in range(0, len(phones), 4):
+            ws.send(json.dumps({"type": "phonemes", "phones": phones[i:i + 4]}))
+        ws.send('{"type": "end"}')
+        got = _until(ws, "end")
+    frames = [m for m in got if m["type"] == "frame"]
+    assert frames == [f.to_message() for f in offline_frames(make_tracks(SETTINGS, u))]
+
+
+def test_when_clients_send_bad_input_or_leave_then_the_others_are_still_served(server):
+    srv, url = server
+    u = read_utterance(LINE)
+    phones = _phones(u)
+    with connect(url) as good, connect(url) as bad:
+        good.recv(timeout=30), bad.recv(timeout=30)
+        good.send(json.dumps({"type": "phonemes", "phones": phones[:5]}))
+        bad.send("{not json")
+        assert json.loads(bad.recv(timeout=30))["field"] is None
+        bad.send(json.dumps({"type": "phonemes",
+                             "phones": [{"phone": "m", "start": 0, "end": 0.2},
+                                        {"phone": "ZZ", "start": 0.2, "end": 0.3}]}))
+        errors = [m for m in _until(bad, "error")]
+        assert errors[-1]["field"] == "phones[1].phone"
+        bad.send(b"\x00\x01")
+        assert "binary" in json.loads(bad.recv(timeout=30))["message"]
+        bad.send(json.dumps({"type": "phonemes", "phones": [{"phone": "A:", "start": 0.3,
+                                                              "end": 0.5}]}))
+        bad.close()  # mid-utterance
+        good.send(json.dumps({"type": "phonemes", "phones": phones[5:]}))
+        good.send('{"type": "end"}')
+        got = _until(good, "end")
+    frames = [m for m in got if m["type"] == "frame"]
+    assert frames == [f.to_message() for f in offline_frames(make_tracks(SETTINGS, u))]
+    for _ in range(100):
+        if srv.clients == 0:
+            break
+        time.sleep(0.05)
+    assert srv.clients == 0
+
+
+def test_when_a_client_sends_text_then_audio_and_frames_come_back(server):
+    _, url = server
+    with connect(url) as ws:
+        ws.recv(timeout=30)
+        ws.send(json.dumps({"type": "text", "text": "The mute muffled the high tones of the "
+                                                     "horn, and the tin cans were absent."}))
+        got = _until(ws, "end")
+    kinds = [m["type"] for m in got]
+    assert kinds.count("audio") >= 5 and kinds.count("frame") >= 20
+    last_audio = len(kinds) - 1 - kinds[::-1].index("audio")
+    assert kinds.index("frame") < last_audio  # frames come while the audio is still coming
+
+
+def test_when_diviseme_serve_runs_then_it_answers_on_its_port_and_stops_on_ctrl_c():
+    proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
+                             "--no-motion"], stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        assert "serving diviseme.StreamProtocol.1 on ws://127.0.0.1:" in line, line
+        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        with connect(f"ws://127.0.0.1:{port}") as ws:
+            assert json.loads(ws.recv(timeout=30))["method"] == "diviseme"
+            ws.send(json.dumps({"type": "phonemes", "phones": [
+                {"phone": "m", "start": 0.0, "end": 0.1}, {"phone": "A:", "start": 0.1,
+                                                          "end": 0.4}]}))
+            ws.send('{"type": "end"}')
+            assert _until(ws, "end")[-1]["last_frame"] == 1011  # 0.4 s at 24 fps: frames 0..10
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
