@@ -95,6 +95,24 @@ async def _load(url: str, messages, owner) -> dict:
     return out
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process and its children (the workers), from /proc."""
+    import os
+
+    tick = os.sysconf("SC_CLK_TCK")
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+            for task in Path(f"/proc/{p}/task").iterdir():
+                todo += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            continue
+    return total
+
+
 def main() -> dict:
     if not CORPUS.is_file():
         print(f"serve: skipped, {CORPUS} not found")
@@ -105,9 +123,11 @@ def main() -> dict:
     try:
         line = proc.stderr.readline()
         port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        cpu0, own0 = _cpu_seconds(proc.pid), time.process_time()
         t0 = time.perf_counter()
         got = asyncio.run(_load(f"ws://127.0.0.1:{port}", messages, owner))
         wall = time.perf_counter() - t0
+        cpu, own = _cpu_seconds(proc.pid) - cpu0, time.process_time() - own0
     finally:
         proc.terminate()
         proc.wait(timeout=30)
@@ -116,11 +136,15 @@ def main() -> dict:
     r = {"clients": CLIENTS, "fps": FPS, "frames_per_client": expected,
          "clients_with_every_frame": sum(1 for f in got["frames"] if f == expected),
          "errors": len(got["errors"]), "wall_s": round(wall, 1),
+         "server_cpu_s": round(cpu, 2), "server_cores_busy": round(cpu / wall, 2),
+         "clients_cpu_s": round(own, 2),
          "delivery_ms_p50": round(float(np.percentile(lat, 50)), 2),
          "delivery_ms_p99": round(float(np.percentile(lat, 99)), 2),
          "delivery_ms_max": round(float(lat.max()), 2)}
     print(f"{CLIENTS} clients at {FPS} fps, {expected} frames each, {r['wall_s']} s: "
-          f"{r['clients_with_every_frame']} got every frame, {r['errors']} errors")
+          f"{r['clients_with_every_frame']} got every frame, {r['errors']} errors; the server "
+          f"used {r['server_cpu_s']:.1f} CPU s ({r['server_cores_busy']:.2f} cores busy), the "
+          f"clients {r['clients_cpu_s']:.1f} CPU s")
     print(f"frame delivery: p50 {r['delivery_ms_p50']:.1f} ms, p99 {r['delivery_ms_p99']:.1f} ms, "
           f"max {r['delivery_ms_max']:.1f} ms: "
           f"{'meets' if r['delivery_ms_p99'] <= 50 else 'misses'} p99 <= 50 ms")

@@ -6,7 +6,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
-from .bounds import check_time
+from .bounds import MAX_UTTERANCE_SECONDS, check_time
 from .errors import InputError, UnknownPhonemeError
 from .phonemes import PAUSE, PhonemeSet, default_phoneme_set
 
@@ -152,6 +152,10 @@ class PhoneChecker:
     def check(self, phone: Phone) -> Phone:
         """``phone`` checked against the run so far (the symbol made a pause for
         ``unknown='rest'``); raises InputError naming it, and changes nothing."""
+        if (0 <= phone.start and phone.start < phone.end <= MAX_UTTERANCE_SECONDS
+                and phone.start >= self.previous_end - GAP_TOLERANCE
+                and phone.symbol in self.inventory):
+            return phone  # the common case, checked at once
         where = phone.where or self.source or None
         name = repr(phone.label or phone.symbol)
         if not (math.isfinite(phone.start) and math.isfinite(phone.end)):

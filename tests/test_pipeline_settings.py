@@ -137,7 +137,7 @@ def test_every_option_of_a_shot_command_is_a_setting_or_says_where_its_output_go
     parser = importlib.import_module(f"diviseme.console.{command}").build_parser()
     outputs = {"help", "debug", "quiet", "output", "add_to", "layer", "wav", "save_alignment",
                "list_voices", "input", "line", "recording", "text_file", "transcript",
-               "transcript_file"}
+               "transcript_file", "stream", "realtime"}
     names = set(flat_fields())
     unmapped = [a.dest for a in parser._actions if a.dest not in outputs
                 and a.dest not in names and a.dest.removeprefix("no_") not in names]

@@ -25,6 +25,7 @@ examples:
   diviseme say "Hello, world." --voice en-us --rate 150 --wav hello.wav -o hello.usda
   diviseme say --text-file line.txt --head char.usda --mapping arkit -o line.usda
   diviseme say --list-voices
+  diviseme say "Hello, world." --stream --realtime | my-player
 """
 
 
@@ -43,6 +44,12 @@ def build_parser():
                    help="sample rate of the WAV: a number of Hz or 'native' (default: 48000)")
     p.add_argument("--bits", type=int, choices=[16, 24], default=24, help="WAV bit depth (24)")
     p.add_argument("--list-voices", action="store_true", help="list eSpeak NG's voices and exit")
+    p.add_argument("--stream", action="store_true",
+                   help="write no shot: stream the line as JSON lines of the stream protocol "
+                        "on stdout (audio chunks, each followed by the frames it makes final; "
+                        "docs/real-time.md)")
+    p.add_argument("--realtime", action="store_true",
+                   help="with --stream: send each audio chunk when it would start playing")
     common.add_writer_options(p)
     common.add_generator_options(p)
     add_motion_options(p)
@@ -62,6 +69,10 @@ def _body(args) -> int:
         return _list_voices()
     from ..pipeline import Source, make_shot
 
+    if args.stream:
+        return _stream(args)
+    if args.realtime:
+        raise UsageError("--realtime paces --stream: give --stream too")
     output, add_to = common.shot_target(args)
     if not output:
         raise UsageError("-o SHOT (or --add-to SHOT) is required")
@@ -76,6 +87,34 @@ def _body(args) -> int:
                       f"phonemes in {u.end:.2f} s (eSpeak NG voice {args.voice})")
     common.info(args, f"wrote {made.wav} ({made.wav_rate} Hz, {args.bits}-bit), {paths.anim} and "
                       f"{paths.shot}: frames {paths.start_frame}-{paths.end_frame} at {args.fps} fps")
+    return 0
+
+
+def _stream(args) -> int:
+    """The line as protocol messages on stdout, flushed one by one."""
+    import json
+    import time
+
+    from ..pipeline import Source
+    from ..speech.synthesis import speak
+    from ..stream.protocol import Session
+
+    if args.output or args.add_to:
+        raise UsageError("--stream writes messages to stdout, not a shot: leave out -o/--add-to")
+    text, where = common.read_text_arg(args.line, args.text_file)
+    settings = settings_from_args(args, Source("text", None, text, unknown=args.unknown,
+                                               voice=args.voice, rate=args.rate))
+    session = Session(settings)
+    speech = speak(text, voice=args.voice, rate=args.rate, unknown=args.unknown,
+                   source=where if args.text_file else "text argument")
+    started = time.monotonic()
+    for message in [session.ready(), *session.speak(speech)][:-1]:  # no ready after the end
+        if args.realtime and message["type"] == "audio":
+            wait = started + message["start"] - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+        sys.stdout.write(json.dumps(message, separators=(",", ":")) + "\n")
+        sys.stdout.flush()
     return 0
 
 

@@ -153,8 +153,7 @@ class Stream:
         """Phones of an Utterance (their ``word`` an index into ``words``)."""
         for p in phones:
             text = words[p.word] if p.word is not None and p.word < len(words) else None
-            self.add(replace(p, word=None), None, None, None, text,
-                      p.word if text is not None else None)
+            self.add(p, None, None, None, text, p.word if text is not None else None)
         return self.advance()
 
     def end(self) -> FrameRun:
@@ -171,7 +170,9 @@ class Stream:
         if self.ended:
             raise InputError("the line has ended: start a new stream for the next one")
         if isinstance(phone, Phone):
-            p = phone
+            symbol, start, end = phone.symbol, phone.start, phone.end
+            stress = phone.stress if stress is None else stress
+            label, where = phone.label, phone.where
         else:
             if not isinstance(phone, str) or not phone:
                 raise InputError(f"phone {phone!r}: give a SAMPA symbol")
@@ -180,18 +181,19 @@ class Stream:
                     raise InputError(f"phone {phone!r}: {name} {value!r} is not a number (seconds)")
             if stress is not None and (isinstance(stress, bool) or stress not in (0, 1, 2)):
                 raise InputError(f"phone {phone!r}: stress {stress!r} must be 0, 1 or 2")
-            p = Phone(phone, float(start), float(end), stress)
+            symbol, start, end, label, where = phone, float(start), float(end), None, None
+        index = None
         if word is not None:
             if not isinstance(word, str):
-                raise InputError(f"phone {p.symbol!r}: word {word!r} must be text")
+                raise InputError(f"phone {symbol!r}: word {word!r} must be text")
             key = ("index", word_index) if word_index is not None else ("text", word)
             if key != self._word_key or not self.words:
                 self.words.append(word)
                 self._word_key = key
-            p = replace(p, word=len(self.words) - 1)
+            index = len(self.words) - 1
         else:
             self._word_key = None
-            p = replace(p, word=None)
+        p = Phone(symbol, start, end, stress, index, label, where)
         self.checker.add(p)
         for q in self.phones[len(self._starts):]:
             self._starts.append(q.start)
