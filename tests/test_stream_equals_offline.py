@@ -28,7 +28,8 @@ LINES = [
     REPO / "sample_stages" / "shots" / "affluence" / "input.json",
     REPO / "sample_stages" / "shots" / "table2-syllables" / "input.json",
 ]
-FPS = [Fraction(24), Fraction(30000, 1001), Fraction(25), Fraction(60)]
+FPS = [Fraction(24), Fraction(30000, 1001), Fraction(25), Fraction(60), Fraction(120), Fraction(12),
+       Fraction(50, 3)]
 
 
 @pytest.fixture(autouse=True)
@@ -155,3 +156,22 @@ def test_when_some_vowels_of_a_word_lack_stress_then_the_stream_reads_them_as_of
         out += stream.push_utterance_phones(phones[i:i + size], mixed.words)
     out += stream.end()
     _assert_same(out, offline)
+
+
+@pytest.mark.parametrize("method", ["diviseme", "cohen-massaro"])
+def test_when_timed_emotions_and_another_start_frame_are_set_then_the_stream_still_equals_offline(
+        tmp_path, method):
+    import json
+
+    marks = tmp_path / "marks.json"
+    marks.write_text(json.dumps([{"start": 0.5, "end": 1.8, "emotion": "surprised", "degree": 0.7},
+                                 {"start": 1.5, "end": 2.6, "emotion": "sad"}]))
+    config = ShotSettings(source=Source(kind="text"), method=method, start_frame=86,
+                          fps=Fraction(25), living_head=LivingHead(emotion="happy:0.4",
+                                                                   emotion_marks=str(marks),
+                                                                   seed=12, expressiveness=1.6))
+    line = LINES[4]
+    streamed, _, _ = _streamed(line, config, [2, 1, 3])
+    offline = offline_frames(make_tracks(config, _utterance(line)))
+    assert offline[0].frame == 86 and offline[50].weight("browLower") > 0.1  # sad at 2.0 s
+    _assert_same(streamed, offline)

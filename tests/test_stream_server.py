@@ -123,3 +123,33 @@ def test_when_diviseme_serve_runs_then_it_answers_on_its_port_and_stops_on_ctrl_
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux's /proc")
+def test_when_serve_with_workers_is_terminated_then_no_worker_is_left():
+    proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
+                             "--workers", "2", "--no-motion"], stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        assert "2 workers" in line, line
+        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        workers = _children(proc.pid)
+        assert len(workers) == 2
+        for _ in range(4):  # connections spread over the workers; each answers
+            with connect(f"ws://127.0.0.1:{port}") as ws:
+                assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    for _ in range(100):
+        if not any(Path(f"/proc/{w}").exists() for w in workers):
+            break
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{w}").exists() for w in workers)

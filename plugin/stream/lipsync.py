@@ -183,6 +183,7 @@ class Stream:
                 raise InputError(f"phone {phone!r}: stress {stress!r} must be 0, 1 or 2")
             symbol, start, end, label, where = phone, float(start), float(end), None, None
         index = None
+        words_before, key_before = len(self.words), self._word_key
         if word is not None:
             if not isinstance(word, str):
                 raise InputError(f"phone {symbol!r}: word {word!r} must be text")
@@ -194,7 +195,12 @@ class Stream:
         else:
             self._word_key = None
         p = Phone(symbol, start, end, stress, index, label, where)
-        self.checker.add(p)
+        try:
+            self.checker.add(p)
+        except InputError:  # nothing of a refused phone stays
+            del self.words[words_before:]
+            self._word_key = key_before
+            raise
         for q in self.phones[len(self._starts):]:
             self._starts.append(q.start)
 

@@ -7,8 +7,10 @@ over the phones around it, once nothing that comes later can change it:
   its own, the next one, and for a consonant the next vowel or pause (its right context).
   Every landmark before ``start(q) - 3 frames`` is final, ``q`` being the first phone whose
   right context is not yet known (contacts reach at most a frame beyond their phone and
-  neighbouring plateaus meet at their boundary, hence the margin), and a frame is final
-  when the landmarks either side of it are. The look-ahead is structural: up to the next
+  neighbouring plateaus meet at their boundary, hence the margin), or, while a word's
+  stress is still to be read, the phone after the last vowel or pause before it (k g N h
+  take the next vowel's reduced degree); a frame is final when the landmarks either side
+  of it are. The look-ahead is structural: up to the next
   vowel or pause after the consonants that follow a frame.
 - Cohen & Massaro: every dominance is zero beyond its reach (``negligible``), so a frame
   is final once the phones up to ``reach`` seconds after it are known (and a pause that
@@ -20,6 +22,7 @@ frame still to come) that its left edge changes nothing that is used.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -74,7 +77,11 @@ class DivisemeMouth:
         else:
             r = self._targets[-1] if self._targets else -1
             q = 0 if r < 0 else (r if (r == n - 1 and phones[r].symbol == PAUSE) else r + 1)
-            q = min(q, final_upto)
+            if final_upto < n:
+                # a k g N h before the next vowel takes that vowel's (reduced) degree: the
+                # phones before the last target ahead of final_upto are the final ones
+                k = bisect.bisect_left(self._targets, final_upto)
+                q = min(q, self._targets[k - 1] + 1 if k > 0 else 0)
             edge = phones[q].start if q < n else phones[-1].end
             limit = edge - RIGHT_MARGIN * self.step
         if limit <= self.boundary:
@@ -162,10 +169,6 @@ class DominanceMouth:
         before = float(times[0]) - self.behind - LEFT_MARGIN * self.step
         starts = self._starts
         starts.extend(p.start for p in phones[len(starts):])
-        if len(starts) > len(phones):  # pragma: no cover - the run only grows
-            del starts[len(phones):]
-        import bisect
-
         w0 = max(bisect.bisect_right(starts, before) - 1, 0)
         window = Utterance(tuple(phones[w0:]))
         return cohen_massaro.weights(window, self.db, self.table, times, self.parameters)
