@@ -10,13 +10,19 @@ skeleton root/neck/head/jaw, face, teeth, tongue, eyes and mouth cavity, the 13 
 AUs of the di-viseme database plus blinks, brows, smile and frown as BlendShapes, and
 a procedural skin texture written beside it (textures/skin.png).
 
+With --from-ict DIR, builds the bundled sample head from ICT-FaceKit's five-mesh USD
+export in DIR (ict-arkit-parts.usdc, MIT) through the public path: head landmarks, head
+calibrate with the arkit mapping, head bake; then keeps the 13 AUs and the living-head
+shapes, paints its textures (textures/ict_*.jpg, .png) and copies the licence beside it.
+
 With --from-candide FILE.wfm, converts a CANDIDE-3 wireframe: its animation units
 (AUVs and MPEG-4 FAPs) become BlendShapes with sanitised names, its feature points
 landmarks; by default the 13 AUs are baked from plugin/data/candide_mapping.json so
 the generator drives the head directly (--no-bake-mapping leaves them out).
 
 examples:
-  diviseme head -o sample_stages/head/head.usda
+  diviseme head --from-ict ../shared/data/heads/ict-facekit -o sample_stages/head/head.usda
+  diviseme head -o procedural/head.usda
   diviseme head --from-candide candide3.wfm -o candide.usda --shape-units
 """
 
@@ -35,6 +41,13 @@ def _body(args) -> int:
         from ..errors import UsageError
 
         raise UsageError(f"-o must end in .usda, .usdc or .usd, not {out.suffix!r}", str(out))
+    if args.from_ict:
+        from ..heads.ict import build_ict_head
+
+        figures = build_ict_head(args.from_ict, out, log=lambda m: info(args, f"diviseme head: {m}"))
+        info(args, f"diviseme head: {out}: ICT-FaceKit, {sum(figures['points'].values())} points "
+                   f"in {len(figures['points'])} meshes, {figures['shapes']} blendshapes")
+        return 0
     if args.from_candide:
         from ..heads.candide import candide_stage, load_mapping, read_wfm
 
@@ -75,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     p = parser("head", __doc__)
     p.add_argument("-o", "--output", required=True, help="the head asset to write (.usda/.usdc)")
     p.add_argument("--from-candide", metavar="WFM", help="convert this CANDIDE-3 .wfm model")
+    p.add_argument("--from-ict", metavar="DIR",
+                   help="build the sample head from ICT-FaceKit's USD export in DIR")
     p.add_argument(
         "--shape-units", action="store_true", help="CANDIDE: add its shape units as BlendShapes too"
     )

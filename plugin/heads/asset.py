@@ -122,7 +122,14 @@ def _define_mesh(
     mesh.CreateExtentAttr(
         Vt.Vec3fArray([Gf.Vec3f(*map(float, extent[0])), Gf.Vec3f(*map(float, extent[1]))])
     )
-    if part.st is not None:
+    if part.st is not None and part.st_face_varying:  # indexed: each distinct value once
+        values, key = np.unique(rounded(part.st, 4), axis=0, return_inverse=True)
+        pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+            "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
+        )
+        pv.Set(Vt.Vec2fArray.FromNumpy(values.astype(np.float32)))
+        pv.SetIndices(Vt.IntArray.FromNumpy(key.ravel().astype(np.int32)))
+    elif part.st is not None:
         pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
             "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex
         )

@@ -20,6 +20,7 @@ class MeshData:
     st: np.ndarray | None = None
     tags: dict[str, np.ndarray] = field(default_factory=dict)
     subsets: dict[str, np.ndarray] = field(default_factory=dict)  # name -> face indices
+    st_face_varying: bool = False  # st holds one value a face corner, not a point
 
     def triangles(self) -> np.ndarray:
         """Fan triangulation of the polygons, (T, 3)."""
