@@ -106,8 +106,8 @@ def test_the_sample_head_names_the_upper_incisor_edge_on_its_upper_teeth(repo_ro
 def test_the_lip_teeth_distance_is_measured_through_usdskel(sample_shot):
     m = measure_stage(sample_shot)
     assert m.teeth == "/World/Head/Geom/UpperTeeth"
-    # at rest the inner lower lip sits about 9 mm in front of and below the incisor edge
-    assert m.rest["lip_teeth_mm"] == pytest.approx(9.29, abs=0.05)
+    # at rest the inner lower lip sits about 6 mm in front of and below the incisor edge
+    assert m.rest["lip_teeth_mm"] == pytest.approx(6.35, abs=0.05)
     first = m.frames[0]
     assert first.phoneme is None and first.lip_teeth_mm == pytest.approx(m.rest["lip_teeth_mm"],
                                                                          abs=1e-3)

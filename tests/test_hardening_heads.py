@@ -29,10 +29,12 @@ def over_head(path: Path) -> Path:
     return path
 
 
-def drop_jaw(stage):
-    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/Head/Skel"))
-    for get in (skel.GetJointsAttr, skel.GetBindTransformsAttr, skel.GetRestTransformsAttr):
-        get().Set(get().Get()[:3])
+def index_past_the_skeleton(stage):
+    """The face's first influence names joint 4 of a skeleton of 4 (0..3)."""
+    attr = stage.GetPrimAtPath(FACE).GetAttribute("primvars:skel:jointIndices")
+    indices = list(attr.Get())
+    indices[0] = len(UsdSkel.Skeleton(stage.GetPrimAtPath("/Head/Skel")).GetJointsAttr().Get())
+    attr.Set(Vt.IntArray(indices))
 
 
 def face_targets(stage):
@@ -66,8 +68,9 @@ def unlist_shapes(stage):
 
 
 BROKEN = {
-    "no jaw joint": (drop_jaw, "diviseme:JointInfluences", "JointIndexRange", FACE,
-                     "skel:jointIndices holds 3, but the mesh's joint order has 3 joints (0..2)"),
+    "a joint index past the skeleton": (
+        index_past_the_skeleton, "diviseme:JointInfluences", "JointIndexRange", FACE,
+        "skel:jointIndices holds 4, but the mesh's joint order has 4 joints (0..3)"),
     "deleted blend shapes": (deactivate_two_shapes, "diviseme:ShapeTargetsPresent",
                              "MissingShapePrims", FACE,
                              "2 blend shapes listed in skel:blendShapes are missing or deactivated"),
@@ -77,7 +80,7 @@ BROKEN = {
                            FACE + "/au01_roundedTeethClose",
                            "offsets has 1 NaN or infinite entries, at 0"),
     "no mesh listing the shapes": (unlist_shapes, "diviseme:ShapesListed", "UnlistedActionUnits",
-                                   "/Head", "58 AU blend shapes are listed by no mesh"),
+                                   "/Head", "46 AU blend shapes are listed by no mesh"),
 }
 
 
@@ -135,7 +138,7 @@ def shot(tmp_path):
     return out
 
 
-@pytest.mark.parametrize("case", ["no jaw joint", "a NaN point"])
+@pytest.mark.parametrize("case", ["a joint index past the skeleton", "a NaN point"])
 def test_when_the_head_under_a_shot_breaks_then_measure_refuses_the_shot(shot, case, capsys):
     stage = Usd.Stage.Open(str(shot.parent.parent / "head.usda"))
     BROKEN[case][0](stage)
@@ -179,9 +182,9 @@ def test_when_a_layer_is_missing_then_layers_compose_reports_it(shot):
     assert f"cannot open {shot.parent / 'shot.anim.usda'} (InvalidSublayerPath)" in found[0][2]
 
 
-def test_when_the_jaw_joint_is_removed_under_a_shot_then_render_refuses_it_writing_nothing(shot, capsys):
+def test_when_a_joint_index_breaks_under_a_shot_then_render_refuses_it_writing_nothing(shot, capsys):
     stage = Usd.Stage.Open(str(shot.parent.parent / "head.usda"))
-    drop_jaw(stage)
+    index_past_the_skeleton(stage)
     stage.GetRootLayer().Save()
     out = shot.parent / "renders"
     assert cli(["render", str(shot), "-o", str(out), "--frames", "1001", "--resolution", "32x24",
@@ -189,5 +192,5 @@ def test_when_the_jaw_joint_is_removed_under_a_shot_then_render_refuses_it_writi
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert err[0].startswith(f"diviseme render: error: {shot}: the head cannot be posed: {SHOT_FACE}: "
-                             "skel:jointIndices holds 3")
+                             "skel:jointIndices holds 4")
     assert not out.exists()

@@ -79,8 +79,9 @@ def _centroid(alpha: np.ndarray) -> np.ndarray:
 
 
 def _expected_shift(moving: FrameRenderer, still: FrameRenderer) -> np.ndarray:
-    """Pixel shift of the head's centre under the head joint's skinning transform, as UsdSkel
-    computes it from the layer's joint rotations (independent of the renderer's posing)."""
+    """Pixel shift of the skull's centre under the head joint's skinning transform, as UsdSkel
+    computes it from the layer's joint rotations (independent of the renderer's posing), and
+    the image row of the head joint: above it the picture is what the head joint carries."""
     from pxr import Usd, UsdGeom, UsdSkel
 
     stage = moving.shot.stage
@@ -93,12 +94,16 @@ def _expected_shift(moving: FrameRenderer, still: FrameRenderer) -> np.ndarray:
     xform = np.array(query.ComputeSkinningTransforms(time)[order.index("root/neck/head")])
     to_world = np.array(UsdGeom.Xformable(skel).ComputeLocalToWorldTransform(time))
     rest = still.shot.poser.world_points("/World/Head/Geom/Face", FRAME)
-    centre = np.append(0.5 * (rest.min(0) + rest.max(0)), 1.0)
+    joints = [str(j) for j in skel.GetJointsAttr().Get()]
+    bind = np.array(skel.GetBindTransformsAttr().Get()[joints.index("root/neck/head")])
+    pivot = (bind @ to_world)[3, :3]  # the head joint at rest, in world space
+    skull = rest[rest[:, 1] > pivot[1]]  # what the head joint carries, not the shoulders
+    centre = np.append(0.5 * (skull.min(0) + skull.max(0)), 1.0)
     moved = centre @ np.linalg.inv(to_world) @ xform @ to_world
     render = moving.shot.to_render
-    pts = np.stack([centre[:3], moved[:3]]) @ render[:3, :3] + render[3, :3]
+    pts = np.stack([centre[:3], moved[:3], pivot]) @ render[:3, :3] + render[3, :3]
     px = project(moving.shot.view, pts, W, H)
-    return px[1] - px[0]
+    return px[1] - px[0], int(px[2, 1])
 
 
 def test_the_frame_holds_a_strong_tilt_and_the_same_face_as_the_still_head(renders):
@@ -119,8 +124,10 @@ def test_when_the_joint_rotations_are_removed_then_the_silhouette_moves_back(ren
     for rgba in (tilted, upright):  # the whole head in frame, so the centroid is the head's
         alpha = rgba[..., 3]
         assert max(alpha[0].max(), alpha[-1].max(), alpha[:, 0].max(), alpha[:, -1].max()) == 0
-    shift = _centroid(tilted[..., 3]) - _centroid(upright[..., 3])
-    expected = _expected_shift(moving, still)
+    expected, row = _expected_shift(moving, still)
+    assert 0 < row < H
+    # the skull's silhouette: the rows above the head joint (the shoulders stay put)
+    shift = _centroid(tilted[:row, :, 3]) - _centroid(upright[:row, :, 3])
     direction = expected / np.linalg.norm(expected)
     assert np.linalg.norm(expected) > 1.0, expected
     assert shift @ direction > 1.0, (shift, expected)  # pixels along the expected direction

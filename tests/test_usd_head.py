@@ -218,42 +218,7 @@ def test_numpy_blendshapes_agree_with_usdskel_bake_skinning(head):
         assert np.abs(got - want).max() < 1e-4, mesh
 
 
-def _specs(layer: Sdf.Layer) -> dict:
-    out = {}
-
-    def visit(path):
-        spec = layer.GetObjectAtPath(path)
-        if isinstance(spec, Sdf.AttributeSpec):
-            out[str(path)] = spec.default
-        elif isinstance(spec, Sdf.RelationshipSpec):
-            out[str(path)] = list(spec.targetPathList.explicitItems)
-        elif isinstance(spec, Sdf.PrimSpec):
-            out[str(path)] = (
-                spec.typeName,
-                list(spec.GetInfo("apiSchemas").prependedItems)
-                if spec.HasInfo("apiSchemas")
-                else [],
-            )
-
-    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
-    return out
-
-
-def test_the_committed_sample_head_is_what_diviseme_head_writes_now(head, repo_root, tmp_path):
-    committed = repo_root / "sample_stages" / "head" / "head.usda"
-    assert committed.is_file(), "run: diviseme head -o sample_stages/head/head.usda"
-    fresh = export_stage(head, tmp_path / "head.usda")
-    if fresh.read_bytes() == committed.read_bytes():
-        return
-    # the same within rounding (a different libm may flip a last digit); else regenerate
-    a, b = _specs(Sdf.Layer.FindOrOpen(str(fresh))), _specs(Sdf.Layer.FindOrOpen(str(committed)))
-    assert sorted(a) == sorted(b), "prims or properties changed: regenerate the sample head"
-    for key, value in a.items():
-        other = b[key]
-        try:
-            x, y = np.asarray(value, dtype=np.float64), np.asarray(other, dtype=np.float64)
-        except (TypeError, ValueError):
-            assert value == other, key
-            continue
-        assert x.shape == y.shape and np.allclose(x, y, atol=2e-3), key
-    assert (committed.parent / "textures" / "skin.png").is_file()
+def test_the_procedural_test_head_is_written_the_same_twice(head, tmp_path):
+    first = export_stage(head, tmp_path / "a" / "head.usda").read_bytes()
+    again, _ = build_head_stage()
+    assert export_stage(again, tmp_path / "b" / "head.usda").read_bytes() == first

@@ -152,6 +152,7 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
     from ..atomic import provisional
     from ..usd.shot import write_shot
 
+    log = log or _quiet
     shot = Path(output)
     s = settings.source
     default_wav = shot.with_suffix(".wav")
@@ -196,6 +197,8 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
             paths = write(audio)
     else:
         paths = write(audio)
+    for warning in paths.warnings:
+        log(f"warning: {warning}")
     return ShotResult(paths, tracks, spoken, wav_path, rate, grid)
 
 

@@ -44,6 +44,7 @@ class ShotPaths:
     start_frame: int
     end_frame: int
     character: str = ""  # the prim the head is placed at, /World/<name>
+    warnings: tuple[str, ...] = ()  # what was written but will not show (head motion, say)
 
 
 def default_head() -> Path:
@@ -229,6 +230,22 @@ def _joints_renamed(tracks: Tracks, names: dict[str, str]) -> Tracks:
     return replace(tracks, joints=replace(motion, joint_names=renamed))
 
 
+def _unmoved_joints(tracks: Tracks, rest, shape_map, skeleton: str) -> str | None:
+    """A warning when none of the head motion's joints is on the skeleton, else None."""
+    wanted = list(tracks.joints.joint_names)
+    have = [str(j) for j in rest.names] if rest is not None else []
+    if any(j in have for j in wanted):
+        return None
+    names = ""
+    if shape_map.mapping is not None and shape_map.mapping.joints:
+        names = "; the mapping's names for them: " + ", ".join(
+            sorted({n for ns in shape_map.mapping.joints.values() for n in ns}))
+    shown = ", ".join(have[:12]) + (" ..." if len(have) > 12 else "") if have else "none"
+    return (f"{skeleton}: no head motion is written: none of its joints ({shown}) is "
+            f"{' or '.join(wanted)}{names}; add the skeleton's names to the mapping's "
+            "\"joints\" or pass --no-motion")
+
+
 def _write_pair(pairs) -> None:
     """Export layers to temporary files, then rename them all into place (last first)."""
     target = pairs[0][1]
@@ -330,6 +347,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
             raise StageError(f"audio must be one of {', '.join(AUDIO_SUFFIXES)}", str(audio_path))
     audio_prim = AUDIO_PRIM if not taken else f"{AUDIO_PRIM}_{character.name}"
     weights = shape_map.apply(tracks.weights)
+    warnings: list[str] = []
     keyed = None
     if keys == "landmarks":  # keys an animator can edit and re-time, checked against frames
         from .keys import landmark_keys
@@ -344,6 +362,9 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         joint_rest = skeleton_rest(head_stage, str(binding.skeleton))
         if joint_rest is not None and shape_map.mapping is not None:
             tracks = _joints_renamed(tracks, shape_map.mapping.joints_on(joint_rest.names))
+        unmoved = _unmoved_joints(tracks, joint_rest, shape_map, str(binding.skeleton))
+        if unmoved:
+            warnings.append(unmoved)
     anim_layer = build_anim_layer(
         tracks, skeleton=str(binding.skeleton.ReplacePrefix(head_top, character)),
         shape_names=list(shape_map.shape_names),
@@ -405,7 +426,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
             cached.Reload(True)
     return ShotPaths(shot, anim, head_path, audio_path, shape_map.source,
                      str(binding.skeleton.ReplacePrefix(head_top, character)),
-                     tracks.start_frame, tracks.end_frame, str(character))
+                     tracks.start_frame, tracks.end_frame, str(character), tuple(warnings))
 
 
 def _head_root_name(stage: Usd.Stage, skel_root: str | None) -> str:
