@@ -56,12 +56,13 @@ def _lips(p, marks, spec) -> np.ndarray:
     return inside * _step(mid[2] - spec["behind"], mid[2] - 0.3 * spec["behind"], p[..., 2])
 
 
-def _hair(p, spec):
-    """The short crop: above a hairline that runs round the head, off the ears."""
+def _hair(p, spec, rng):
+    """The short crop: above a hairline that runs round the head, off the ears; thinner
+    towards its edge, which wavers a few millimetres."""
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
     angle = np.degrees(np.abs(np.arctan2(x, z - 1.0)))
-    line = np.interp(angle, spec["angles_deg"], spec["heights"])
-    hair = _step(line - spec["blend"], line + spec["blend"], y)
+    line = np.interp(angle, spec["angles_deg"], spec["heights"]) + 0.12 * _waves(p, rng, 16, 1.2)
+    hair = _step(line - spec["blend"], line + spec["blend"], y) ** 0.7
     ear = _step(spec["ear_x"] - 0.3, spec["ear_x"] + 0.3, np.abs(x)) * \
         _step(spec["ear_below_y"] + 0.5, spec["ear_below_y"] - 0.5, y) * _step(-3.0, -1.0, z)
     return hair * (1.0 - ear)
@@ -111,7 +112,7 @@ def skin_image(head, params) -> np.ndarray:
     beard *= _step(-1.0, 3.0, z) * _step(7.2, 5.5, np.abs(x))
     img = _mix(img, paint["stubble"], 0.3 * beard)
     img = _mix(img, paint["brow"], 0.85 * _brows(p, head.eyes, paint["brows"]))
-    img = _mix(img, paint["hair"], 0.92 * _hair(p, paint["hairline"]))
+    img = _mix(img, paint["hair"], 0.92 * _hair(p, paint["hairline"], rng))
     img = _mix(img, paint["lash"], 0.8 * lid)
     lips = _lips(p, marks, paint["lips"]) * (reg[..., 0] + reg[..., 2])
     img = _mix(img, paint["lip"], lips)
