@@ -88,11 +88,7 @@ def test_f_and_v_touch_the_upper_teeth(demo):
 def test_the_demo_line_meets_the_articulation_table_and_contacts_stay_closed(demo):
     rows, m = demo[1]["reduced"]
     judged = judge(m)
-    # the one departure is ICT-FaceKit's known one: the /i:/ of the function word "she" is
-    # reduced, and at that degree the calibrated spread widens the mouth 1 % (1.02 wanted)
-    departs = [(j.phoneme, j.class_name) for j in judged if not j.ok]
-    assert len(judged) >= 15 and departs == [("i:", "spread")]
-    assert [j.value for j in judged if not j.ok][0] > 1.0
+    assert len(judged) >= 15 and [j.describe() for j in judged if not j.ok] == []
     assert all(f.aperture_mm <= 1.0 for p, _, f in rows if p.symbol in "pbm")
 
 
