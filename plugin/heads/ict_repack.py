@@ -20,6 +20,7 @@ from ..errors import StageError
 from ..usd.schema import AU_DESCRIPTION, AU_GROUP, AU_INDEX, read_landmarks
 from .asset import ShapeInfo, Skinning, define_head
 from .geometry import MeshData
+from .texture import _step as step
 
 __all__ = ["IctHead", "repack"]
 
@@ -118,10 +119,6 @@ def _neck_cap(points, counts, indices, st):
 def _face_skin(points: np.ndarray, params: dict) -> Skinning:
     """Head above the line under the jaw and the skull's base, the neck below, the root at
     the bottom, with smooth blends, so a nod bends the neck instead of swinging it."""
-    def step(e0, e1, x):
-        t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
-        return t * t * (3 - 2 * t)
-
     hl, rl = params["head_line"], params["root_line"]
     y, z = points[:, 1], points[:, 2]
     line = hl["y_at_z0"] + hl["dy_dz"] * z

@@ -15,19 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .texture import write_texture
+from .texture import _mix, _step, write_texture
 from .uv_raster import bake_attributes
 
 __all__ = ["write_textures"]
-
-
-def _step(e0, e1, x):
-    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
-    return t * t * (3 - 2 * t)
-
-
-def _mix(img, colour, amount):
-    return img + (np.asarray(colour, float) - img) * np.clip(amount, 0.0, 1.0)[..., None]
 
 
 def _waves(p: np.ndarray, rng, count: int, wavelength: float) -> np.ndarray:
