@@ -1,19 +1,19 @@
-"""Write a talking-head UsdSkel asset (the sample head, CANDIDE-3), or check, mark, calibrate or bake one.
+"""Write a talking-head UsdSkel asset (the sample head from ICT-FaceKit, a procedural test head, CANDIDE-3), or check, mark, calibrate or bake one.
 
     diviseme head check HEAD [--mapping M] [--json]     the head validators, with advice
     diviseme head landmarks HEAD [--mapping M] -o LM.usda   find the landmarks
     diviseme head calibrate HEAD --mapping M -o M.json      fit a mapping's gains
     diviseme head bake HEAD --mapping M -o HEAD.usda        the AUs as shapes of their own
 
-Without --from-candide, builds the bundled sample head procedurally (numpy + USD):
-skeleton root/neck/head/jaw, face, teeth, tongue, eyes and mouth cavity, the 13 mouth
-AUs of the di-viseme database plus blinks, brows, smile and frown as BlendShapes, and
-a procedural skin texture written beside it (textures/skin.png).
-
 With --from-ict DIR, builds the bundled sample head from ICT-FaceKit's five-mesh USD
 export in DIR (ict-arkit-parts.usdc, MIT) through the public path: head landmarks, head
 calibrate with the arkit mapping, head bake; then keeps the 13 AUs and the living-head
 shapes, paints its textures (textures/ict_*.jpg, .png) and copies the licence beside it.
+
+Without --from-ict or --from-candide, builds the small procedural test head (numpy +
+USD): skeleton root/neck/head/jaw, face, teeth, tongue, eyes and mouth cavity, the 13
+mouth AUs plus blinks, brows, smile and frown as BlendShapes, and a procedural skin
+texture written beside it (textures/skin.png).
 
 With --from-candide FILE.wfm, converts a CANDIDE-3 wireframe: its animation units
 (AUVs and MPEG-4 FAPs) become BlendShapes with sanitised names, its feature points
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--mapping", help="CANDIDE: a mapping file instead of the bundled one")
     p.add_argument(
-        "--no-texture", action="store_true", help="sample head: do not (re)write textures/skin.png"
+        "--no-texture", action="store_true", help="procedural head: do not (re)write textures/skin.png"
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no status line")
     args = p.parse_args(argv)
