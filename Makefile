@@ -7,7 +7,7 @@ OUT    ?= out/demo
 BLENDER_PYTHON ?= python3.11
 BVENV  := .venv-blender
 
-.PHONY: setup system-deps demo test test-fast bench lint samples interop clean
+.PHONY: setup system-deps demo test test-fast bench lint samples interop clean web browser-deps
 
 $(VENV)/.stamp: pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
@@ -30,10 +30,33 @@ system-deps:
 	  fi; \
 	fi
 
+# The review player's browser tests need Node.js (20 or newer, for vite) and Chromium.
+browser-deps:
+	@if ! command -v npm >/dev/null 2>&1 || ! [ -x /usr/bin/chromium ]; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    echo "installing chromium (and nodejs, npm if missing) for the review player's tests"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
+	      $$(command -v npm >/dev/null 2>&1 || echo nodejs npm)) >/dev/null 2>&1 \
+	      || echo "warning: chromium or node could not be installed; the browser tests will skip"; \
+	  else \
+	    echo "note: node or /usr/bin/chromium not found and not root; the browser tests will skip"; \
+	  fi; \
+	fi
+
+# diviseme web's page: three.js bundled by vite into plugin/web/player (npm packages from the lock file)
+web/node_modules/.package-lock.json: web/package-lock.json
+	cd web && npm ci --no-audit --no-fund
+
+plugin/web/player/index.html: web/node_modules/.package-lock.json web/index.html web/vite.config.js $(wildcard web/src/*)
+	cd web && npm run build
+
+web: plugin/web/player/index.html
+
 demo: setup
 	$(VENV)/bin/diviseme demo -o $(OUT)
 
-test: setup
+test: setup browser-deps
+	@if command -v npm >/dev/null; then $(MAKE) --no-print-directory web; fi
 	$(PY) -m ruff check .
 	$(PY) -m pytest -q
 
@@ -65,4 +88,4 @@ interop: setup $(BVENV)/.stamp
 	eval "$$($(VENV)/bin/diviseme env)" && $(BVENV)/bin/python interop/blender_check.py out/interop
 
 clean:
-	rm -rf $(VENV) $(BVENV) out build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(BVENV) out build *.egg-info .pytest_cache .ruff_cache web/node_modules plugin/web/player

@@ -23,6 +23,7 @@ COMMANDS = {
     "sync": "sync",
     "retime": "retime",
     "export": "export",
+    "web": "web",
     "batch": "batch",
     "farm": "farm",
     "samples": "samples",

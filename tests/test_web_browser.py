@@ -1,0 +1,180 @@
+"""The review page in Debian's Chromium (headless, driven by playwright-core): weights, pictures, sound."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from pxr import Usd, UsdGeom, UsdSkel
+from web_shots import shot_with_sound
+
+from diviseme.console import web
+from diviseme.measure.skinning import SkelPoser
+from diviseme.usd.schema import LANDMARKS_API
+from diviseme.web.static_server import site_server
+
+REPO = Path(__file__).resolve().parent.parent
+CHROMIUM = os.environ.get("DIVISEME_CHROMIUM", "/usr/bin/chromium")
+MOUTH = ("upperLipCenter", "lowerLipCenter", "mouthCornerLeft", "mouthCornerRight")
+
+
+def browser_command() -> list[str]:
+    """``node web/tools/drive.mjs``, or a skip saying what is missing."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed (make test installs it as root on Debian)")
+    if not Path(CHROMIUM).is_file():
+        pytest.skip(f"Chromium not found at {CHROMIUM} (make test installs Debian's chromium as root)")
+    if not (REPO / "web" / "node_modules" / "playwright-core").is_dir():
+        pytest.skip("web/node_modules is missing: run make web (npm ci)")
+    return [node, str(REPO / "web" / "tools" / "drive.mjs")]
+
+
+class served:
+    """A site folder on a free localhost port for the length of a with-block."""
+
+    def __init__(self, folder: Path):
+        self.server = site_server(folder)
+
+    def __enter__(self) -> str:
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+        return f"http://127.0.0.1:{self.server.server_address[1]}/"
+
+    def __exit__(self, *exc):
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def drive(url: str, plan: list[dict], folder: Path) -> list:
+    """Run ``plan`` in one Chromium session; the result of each step."""
+    plan_file = folder / "plan.json"
+    plan_file.write_text(json.dumps(plan))
+    done = subprocess.run(browser_command() + [url, str(plan_file)], capture_output=True,
+                          text=True, timeout=120, cwd=REPO / "web")
+    out = json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else {}
+    assert done.returncode == 0 and "error" not in out, (out.get("error"), done.stderr[-2000:])
+    return out["results"]
+
+
+def _pick(data: dict, channel: str, phonemes: set[str]) -> int:
+    k = data["channels"].index(channel)
+    rows = [i for i, r in enumerate(data["frames"]) if r["phoneme"] in phonemes]
+    return max(rows, key=lambda i: data["frames"][i]["weights"][k])
+
+
+def _mouth_points(shot: Path, frame: int) -> np.ndarray:
+    """The lips' landmarks posed by UsdSkel at ``frame``, in glTF metres."""
+    stage = Usd.Stage.Open(str(shot))
+    face = next(p for p in stage.Traverse() if p.HasAPI(LANDMARKS_API))
+    names = list(face.GetAttribute("diviseme:landmarks:names").Get())
+    indices = list(face.GetAttribute("diviseme:landmarks:indices").Get())
+    points = SkelPoser(stage).world_points(str(face.GetPath()), frame)
+    return points[[indices[names.index(n)] for n in MOUTH]] * UsdGeom.GetStageMetersPerUnit(stage)
+
+
+def _stage_weights(shot: Path, frame: int) -> dict[str, dict[str, float]]:
+    """Each head mesh's blendshape weights at ``frame``, as UsdSkel gives them."""
+    stage = Usd.Stage.Open(str(shot))
+    anim = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
+    order = [str(t) for t in UsdSkel.Animation(anim).GetBlendShapesAttr().Get()]
+    weights = UsdSkel.Animation(anim).GetBlendShapeWeightsAttr().Get(frame)
+    out = {}
+    for prim in stage.Traverse():
+        tokens = UsdSkel.BindingAPI(prim).GetBlendShapesAttr().Get() if prim.IsA(UsdGeom.Mesh) else None
+        if tokens:
+            out[prim.GetName()] = {t: float(weights[order.index(t)]) if t in order else 0.0 for t in tokens}
+    return out
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    browser_command()
+    from conftest import SHARED_DATA
+
+    folder = tmp_path_factory.mktemp("browser")
+    shared = SHARED_DATA if (SHARED_DATA / "SOURCES.md").is_file() else None
+    (folder / "shot").mkdir()
+    shot = shot_with_sound(folder / "shot", shared, "--no-motion")
+    site = folder / "site"
+    assert web.main([str(shot), "-o", str(site), "-q"]) == 0
+    data = json.loads((site / "frames.json").read_text())
+    closed = _pick(data, "au02_lipsPressed", {"p", "b", "m"})
+    open_ = _pick(data, "au09_jawOpenWide", {"A:", "{", "Q", "V", "a", "aI", "aU", "O:"})
+    start = data["start_frame"]
+    seek_to = len(data["frames"]) // 3
+    plan = [
+        {"do": "seek", "frame": closed}, {"do": "influences"},
+        {"do": "screenshot", "path": str(folder / "closed.png")},
+        {"do": "seek", "frame": open_}, {"do": "influences"},
+        {"do": "screenshot", "path": str(folder / "open.png")},
+        *[{"do": "project", "point": [float(v) for v in p]}
+          for f in (closed, open_) for p in _mouth_points(shot, start + f)],
+        {"do": "play"}, {"do": "wait", "ms": 300}, {"do": "seek", "frame": seek_to},
+        {"do": "wait", "ms": 300}, {"do": "pause"},
+    ]
+    with served(site) as url:
+        results = drive(url, plan, folder)
+    return {"shot": shot, "data": data, "closed": closed, "open": open_, "seek_to": seek_to,
+            "results": results, "folder": folder}
+
+
+def test_when_the_page_seeks_to_a_bilabial_and_an_open_vowel_then_its_morph_targets_are_the_stages(session):
+    data, results = session["data"], session["results"]
+    for frame, shown, influences in ((session["closed"], results[0], results[1]),
+                                     (session["open"], results[3], results[4])):
+        row = data["frames"][frame]
+        assert shown["frame"] == frame and shown["shown"] == str(row["frame"])
+        assert shown["phoneme"] == row["phoneme"]
+        expected = _stage_weights(session["shot"], row["frame"])
+        assert set(influences) == set(expected)
+        for mesh, weights in expected.items():
+            for token, value in weights.items():
+                assert abs(influences[mesh][token] - value) < 1e-4, (mesh, token, row["frame"])
+    closed = results[1]["Face"]["au02_lipsPressed"]
+    opened = results[4]["Face"]["au09_jawOpenWide"]
+    assert closed > 0.5 and opened > 0.3  # the frames show what they were picked for
+
+
+def _image(path) -> np.ndarray:
+    pixels = oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT)
+    return np.asarray(pixels, dtype=np.float64)[..., :3] * 255.0
+
+
+def test_when_the_mouth_closes_and_opens_then_the_pictures_differ_at_the_mouth_and_little_elsewhere(session):
+    results = session["results"]
+    closed, opened = _image(session["folder"] / "closed.png"), _image(session["folder"] / "open.png")
+    assert closed.shape == opened.shape and closed.shape[0] > 200
+    changed = np.abs(closed - opened).max(axis=2) > 12
+    mouth = np.array([r for r in results[6:14]])  # the lips' landmarks at both frames, in pixels
+    width = np.ptp(mouth[:, 0])
+    x0, x1 = mouth[:, 0].min() - 0.5 * width, mouth[:, 0].max() + 0.5 * width
+    y0, y1 = mouth[:, 1].min() - 0.5 * width, mouth[:, 1].max() + 0.9 * width  # the jaw drops
+    inside = np.zeros_like(changed)
+    inside[int(max(y0, 0)):int(y1), int(max(x0, 0)):int(x1)] = True
+    assert width > 20
+    assert changed[inside].mean() > 0.10
+    assert changed[~inside].mean() < 0.01
+
+
+def test_when_the_page_is_seeked_while_playing_then_the_sound_and_the_frame_agree(session):
+    results, data = session["results"], session["data"]
+    fps = data["fps"]["value"]
+    played, sought, paused = results[15], results[16], results[-1]
+    assert played["audioTime"] > 0.1  # the sound ran before the seek
+    at_seek = sought["atSeek"]
+    assert at_seek["frame"] == session["seek_to"]
+    assert abs(at_seek["audioTime"] - (session["seek_to"] + 0.5) / fps) < 0.5 / fps
+    # the first frame drawn while playing on is the sound's frame at that moment
+    drawn = sought["lastShown"]
+    assert drawn["audioTime"] >= at_seek["audioTime"] - 1e-6
+    assert drawn["frame"] == int(drawn["audioTime"] * fps + 1e-6)
+    assert paused["audioTime"] > sought["audioTime"]  # it played on from the frame sought
+    assert abs(paused["frame"] - int(paused["audioTime"] * fps)) <= 1
+    assert paused["shown"] == str(data["frames"][paused["frame"]]["frame"])

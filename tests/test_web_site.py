@@ -1,0 +1,124 @@
+"""diviseme web writes a whole review site or nothing, and says why in one line."""
+
+from __future__ import annotations
+
+import json
+import re
+import wave
+
+import numpy as np
+import pytest
+from web_shots import shot_with_sound
+
+from diviseme.console import web
+from diviseme.speech.audio import read_audio
+from diviseme.usd.shot_tracks import tracks_from_shot
+from diviseme.web.review_frames import FRAMES_SCHEMA
+
+
+@pytest.fixture(scope="module")
+def shot(tmp_path_factory):
+    from conftest import SHARED_DATA
+
+    shared = SHARED_DATA if (SHARED_DATA / "SOURCES.md").is_file() else None
+    return shot_with_sound(tmp_path_factory.mktemp("shot"), shared, "--no-motion")
+
+
+@pytest.fixture(scope="module")
+def site(shot, tmp_path_factory):
+    out = tmp_path_factory.mktemp("review") / "site"
+    assert web.main([str(shot), "-o", str(out), "-q"]) == 0
+    return out
+
+
+def test_when_a_shot_with_sound_is_written_then_the_site_holds_page_head_sound_and_frames(site):
+    names = sorted(p.name for p in site.iterdir())
+    assert names == ["assets", "audio.wav", "frames.json", "head.glb", "index.html"]
+    assert any(p.suffix == ".js" for p in (site / "assets").iterdir())
+    html = (site / "index.html").read_text()
+    assert "http://" not in html and "https://" not in html  # every asset is local
+    assert (site / "head.glb").read_bytes()[:4] == b"glTF"
+    assert not [p for p in site.parent.iterdir() if p.name.startswith(".")]  # no temp folders
+
+
+def test_when_the_frames_file_is_read_then_it_holds_the_shots_weights_and_phonemes(site, shot):
+    data = json.loads((site / "frames.json").read_text())
+    tracks = tracks_from_shot(shot)
+    assert data["schema"] == FRAMES_SCHEMA
+    assert data["fps"] == {"num": 24, "den": 1, "value": 24.0, "label": "24"}
+    assert data["channels"] == list(tracks.au_names)
+    assert [r["frame"] for r in data["frames"]] == [int(f) for f in tracks.frames]
+    weights = np.array([r["weights"] for r in data["frames"]])
+    assert np.abs(weights - tracks.weights).max() < 1e-6
+    for row in data["frames"]:
+        sounding = [p for p in tracks.utterance.phones if p.start <= row["time"] < p.end]
+        expected = sounding[0].symbol if sounding else ""
+        assert row["phoneme"] == ("" if expected == "_" else expected)
+    assert {"p", "b", "m"} & {r["phoneme"] for r in data["frames"]}
+    assert data["audio"]["file"] == "audio.wav" and data["audio"]["offset"] == 0.0
+
+
+def test_when_the_sound_is_copied_then_it_is_the_shots_audio_as_16_bit_wav(site, shot):
+    source = read_audio(tracks_from_shot(shot).utterance.meta["audio"])
+    with wave.open(str(site / "audio.wav")) as w:
+        assert w.getsampwidth() == 2 and w.getframerate() == source.rate
+        assert w.getnframes() == source.frames
+    copied = read_audio(site / "audio.wav")
+    assert np.abs(copied.samples - source.samples).max() < 1.0 / 32767 + 1e-6
+
+
+def test_when_a_site_is_written_again_then_it_replaces_the_earlier_one(site, shot):
+    stale = site / "frames.json"
+    stale.write_text(json.dumps({"schema": FRAMES_SCHEMA, "frames": []}))
+    assert web.main([str(shot), "-o", str(site), "-q"]) == 0
+    assert json.loads(stale.read_text())["frames"]
+    assert not [p for p in site.parent.iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize("case, message", [
+    ("head", "not a diviseme shot"),
+    ("silent", "the shot has no audio"),
+    ("text", "not a USD file"),
+    ("missing", "no such file"),
+])
+def test_when_the_input_is_not_a_shot_with_sound_then_one_line_says_why_and_nothing_is_written(
+        repo_root, tmp_path, capsys, case, message):
+    shot = {"head": repo_root / "sample_stages/head/head.usda",
+            "silent": repo_root / "sample_stages/shots/affluence/shot.usda",
+            "text": repo_root / "README.md", "missing": tmp_path / "none.usda"}[case]
+    out = tmp_path / "out" / "site"
+    assert web.main([str(shot), "-o", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and str(shot) in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_when_the_shot_has_no_audio_and_silent_is_given_then_the_page_plays_on_a_clock(repo_root, tmp_path):
+    out = tmp_path / "site"
+    assert web.main([str(repo_root / "sample_stages/shots/affluence/shot.usda"), "-o", str(out),
+                     "--silent", "-q"]) == 0
+    data = json.loads((out / "frames.json").read_text())
+    assert data["audio"] is None and not (out / "audio.wav").exists()
+    assert len(data["frames"]) == 25
+
+
+def test_when_the_output_folder_holds_other_files_then_it_is_refused_and_left_alone(shot, tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep")
+    assert web.main([str(shot), "-o", str(out)]) == 1
+    assert "no frames.json of a diviseme review site" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_when_the_shots_audio_file_is_gone_then_one_line_names_it(shot, tmp_path, capsys):
+    moved = tmp_path / "shot"
+    moved.mkdir()
+    for p in shot.parent.glob("shot*.usda"):
+        (moved / p.name).write_text(p.read_text())
+    text = (moved / "shot.usda").read_text()
+    (moved / "shot.usda").write_text(re.sub(r"filePath = @[^@]*@", "filePath = @./gone.wav@", text))
+    assert web.main([str(moved / "shot.usda"), "-o", str(tmp_path / "site")]) == 1
+    err = capsys.readouterr().err
+    assert "gone.wav" in err and "is not found" in err
+    assert not (tmp_path / "site").exists()

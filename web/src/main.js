@@ -1,0 +1,245 @@
+// The review player: the shot's head (glTF) posed at the frame the audio clock is on.
+import * as THREE from "three";
+import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { RoomEnvironment } from "three/addons/environments/RoomEnvironment.js";
+import { drawLanes, laneFrameAt } from "./lanes.js";
+import { connectLive } from "./live.js";
+import "./style.css";
+
+const $ = (id) => document.getElementById(id);
+const canvas = $("picture");
+const audio = $("audio");
+const scrub = $("scrub");
+
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(1);
+renderer.outputColorSpace = THREE.SRGBColorSpace;
+renderer.toneMapping = THREE.NeutralToneMapping;
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(0x2a2c31);
+scene.environment = new THREE.PMREMGenerator(renderer).fromScene(new RoomEnvironment(), 0.04).texture;
+const key = new THREE.DirectionalLight(0xffffff, 1.6);
+key.position.set(0.4, 0.6, 1.0);
+scene.add(key);
+
+const state = { shot: null, frame: -1, mixer: null, meshes: [], camera: null, playing: false,
+                mode: "shot", live: null, liveFrames: 0 };
+
+function resize() {
+  const width = canvas.clientWidth, height = canvas.clientHeight;
+  if (canvas.width !== width || canvas.height !== height) renderer.setSize(width, height, false);
+  if (state.camera) {
+    state.camera.aspect = width / height;
+    state.camera.updateProjectionMatrix();
+  }
+}
+
+function render() {
+  resize();
+  if (state.camera) renderer.render(scene, state.camera);
+}
+
+function frameCount() { return state.shot ? state.shot.frames.length : 0; }
+
+// Frame i holds over [i/fps, (i+1)/fps): STEP keys, sampled at the middle to be exact.
+function showFrame(index) {
+  const shot = state.shot;
+  const i = Math.max(0, Math.min(frameCount() - 1, index));
+  state.frame = i;
+  if (state.mixer) state.mixer.setTime((i + 0.5) / shot.fps.value);
+  const row = shot.frames[i];
+  $("frame").textContent = String(row.frame);
+  $("phoneme").textContent = row.phoneme || "(pause)";
+  $("time").textContent = `${row.time.toFixed(3)} s`;
+  scrub.value = String(i);
+  drawLanes($("lanes"), shot, i);
+  render();
+}
+
+function frameOfAudio() {
+  const t = audio.currentTime + (state.shot.audio ? state.shot.audio.offset : 0);
+  return Math.floor(t * state.shot.fps.value + 1e-6);
+}
+
+function seek(index) {
+  const i = Math.max(0, Math.min(frameCount() - 1, index));
+  if (state.shot.audio) {
+    audio.currentTime = Math.max(0, (i + 0.5) / state.shot.fps.value - state.shot.audio.offset);
+  }
+  showFrame(i);
+}
+
+async function play() {
+  if (state.mode !== "shot") return;
+  if (state.frame >= frameCount() - 1) seek(0);
+  state.playing = true;
+  $("play").textContent = "pause";
+  if (state.shot.audio) await audio.play();
+  else state.clockStart = performance.now() / 1000 - (state.frame + 0.5) / state.shot.fps.value;
+}
+
+function pause() {
+  const wasPlaying = state.playing;
+  state.playing = false;
+  $("play").textContent = "play";
+  audio.pause();
+  if (wasPlaying && state.shot.audio) showFrame(frameOfAudio());  // the picture stops where the sound did
+}
+
+function tick() {
+  if (state.playing && state.mode === "shot") {
+    const i = state.shot.audio ? frameOfAudio()
+      : Math.floor((performance.now() / 1000 - state.clockStart) * state.shot.fps.value);
+    if (i >= frameCount() || (state.shot.audio && audio.ended)) {
+      pause();
+      showFrame(frameCount() - 1);
+    } else if (i !== state.frame) {
+      const audioTime = audio.currentTime;
+      const began = performance.now();
+      showFrame(i);
+      state.lastShown = { frame: i, audioTime, drawMs: performance.now() - began };
+    }
+  }
+  requestAnimationFrame(tick);
+}
+
+function shotCamera(gltf, root) {
+  const box = new THREE.Box3().setFromObject(root);
+  const centre = box.getCenter(new THREE.Vector3());
+  let camera = gltf.cameras && gltf.cameras[0];
+  if (!camera) {
+    const size = box.getSize(new THREE.Vector3());
+    camera = new THREE.PerspectiveCamera(20, 4 / 3, 0.01, 100);
+    camera.position.set(centre.x, centre.y, box.max.z + size.y * 2.8);
+  }
+  camera.updateMatrixWorld(true);
+  const position = camera.getWorldPosition(new THREE.Vector3());
+  const forward = camera.getWorldDirection(new THREE.Vector3());
+  const target = position.clone().add(forward.multiplyScalar(position.distanceTo(centre)));
+  const free = new THREE.PerspectiveCamera(camera.fov || 20, 4 / 3, camera.near || 0.01, camera.far || 100);
+  free.position.copy(position);
+  free.quaternion.copy(camera.getWorldQuaternion(new THREE.Quaternion()));
+  const controls = new OrbitControls(free, canvas);
+  controls.target.copy(target);
+  controls.update();
+  controls.addEventListener("change", render);
+  return free;
+}
+
+// Each glTF mesh's morph-target influences by target name (every primitive of a mesh alike).
+function influences() {
+  const out = {};
+  for (const { name, object } of state.meshes) {
+    const byName = {};
+    for (const [target, k] of Object.entries(object.morphTargetDictionary)) {
+      byName[target] = object.morphTargetInfluences[k];
+    }
+    if (!out[name]) out[name] = byName;
+  }
+  return out;
+}
+
+function setWeights(channels, weights) {
+  const value = Object.fromEntries(channels.map((c, k) => [c, weights[k]]));
+  for (const { object } of state.meshes) {
+    for (const [target, k] of Object.entries(object.morphTargetDictionary)) {
+      object.morphTargetInfluences[k] = value[target] ?? 0;
+    }
+  }
+  render();
+}
+
+// A glTF-space point (metres) in the picture's CSS pixels from its top-left corner.
+function project(x, y, z) {
+  const v = new THREE.Vector3(x, y, z).project(state.camera);
+  return [(v.x + 1) / 2 * canvas.clientWidth, (1 - v.y) / 2 * canvas.clientHeight];
+}
+
+async function load() {
+  const shot = await (await fetch("./frames.json")).json();
+  state.shot = shot;
+  document.title = `${shot.shot} - diviseme review`;
+  $("title").textContent = `${shot.shot}  (${shot.fps.label} fps, frames ${shot.frames[0].frame}-${shot.frames.at(-1).frame})`;
+  $("text").textContent = shot.text || "";
+  scrub.max = String(frameCount() - 1);
+  const gltf = await new GLTFLoader().loadAsync(`./${shot.glb}`);
+  scene.add(gltf.scene);
+  gltf.scene.traverse((object) => {
+    if (object.morphTargetInfluences && object.morphTargetDictionary) {
+      const link = gltf.parser.associations.get(object);
+      const name = link && link.meshes !== undefined ? gltf.parser.json.meshes[link.meshes].name : object.name;
+      state.meshes.push({ name, object });
+    }
+    if (object.isMesh) object.frustumCulled = false;  // skinned bounds follow the rest pose
+  });
+  if (gltf.animations.length) {
+    state.mixer = new THREE.AnimationMixer(gltf.scene);
+    state.mixer.clipAction(gltf.animations[0]).play();
+  }
+  state.camera = shotCamera(gltf, gltf.scene);
+  if (shot.audio) {
+    audio.src = `./${shot.audio.file}`;
+    await new Promise((resolve, reject) => {
+      audio.addEventListener("loadedmetadata", resolve, { once: true });
+      audio.addEventListener("error", () => reject(new Error(`audio ${shot.audio.file} cannot be played`)), { once: true });
+      audio.load();
+    });
+  }
+  $("status").textContent = "";
+  showFrame(0);
+}
+
+function wire() {
+  $("play").addEventListener("click", () => (state.playing ? pause() : play()));
+  scrub.addEventListener("input", () => seek(Number(scrub.value)));
+  $("lanes").addEventListener("click", (event) => seek(laneFrameAt($("lanes"), state.shot, event)));
+  window.addEventListener("keydown", (event) => {
+    if (event.target instanceof HTMLInputElement && event.target.type === "text") return;
+    if (event.code === "Space") { event.preventDefault(); state.playing ? pause() : play(); }
+    if (event.code === "ArrowRight") seek(state.frame + 1);
+    if (event.code === "ArrowLeft") seek(state.frame - 1);
+  });
+  window.addEventListener("resize", render);
+  $("live-connect").addEventListener("click", () => {
+    if (state.live) { state.live.close(); return; }
+    pause();
+    state.mode = "live";
+    state.liveFrames = 0;
+    state.live = connectLive($("live-url").value, $("live-text").value, {
+      status: (text) => { $("live-status").textContent = text; },
+      frame: (message) => {
+        state.liveFrames += 1;
+        setWeights(message.channels, message.weights);
+        $("frame").textContent = String(message.frame);
+        $("phoneme").textContent = message.phoneme || "(pause)";
+        $("time").textContent = `${Number(message.time).toFixed(3)} s`;
+      },
+      closed: () => {
+        state.live = null;
+        state.mode = "shot";
+        $("live-connect").textContent = "connect";
+        showFrame(state.frame);
+      },
+    });
+    $("live-connect").textContent = "disconnect";
+  });
+}
+
+// What the tests (and a curious reviewer in the console) can read and drive.
+window.diviseme = {
+  ready: null,
+  get frame() { return state.frame; },
+  get mode() { return state.mode; },
+  get liveFrames() { return state.liveFrames; },
+  get shot() { return state.shot; },
+  get lastShown() { return state.lastShown; },
+  audioTime: () => audio.currentTime,
+  frameOfAudio,
+  seek, play, pause, influences, project, render,
+};
+wire();
+window.diviseme.ready = load().then(() => { requestAnimationFrame(tick); return true; }, (error) => {
+  $("status").textContent = `cannot load the shot: ${error.message}`;
+  throw error;
+});
