@@ -1,0 +1,1 @@
+"""The browser review: a shot as glTF, its sound and frames, and the page that plays them."""
