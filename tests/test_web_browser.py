@@ -154,13 +154,15 @@ def test_when_the_mouth_closes_and_opens_then_the_pictures_differ_at_the_mouth_a
     changed = np.abs(closed - opened).max(axis=2) > 12
     mouth = np.array([r for r in results[6:14]])  # the lips' landmarks at both frames, in pixels
     width = np.ptp(mouth[:, 0])
-    x0, x1 = mouth[:, 0].min() - 0.5 * width, mouth[:, 0].max() + 0.5 * width
-    y0, y1 = mouth[:, 1].min() - 0.5 * width, mouth[:, 1].max() + 0.9 * width  # the jaw drops
+    # the lips and the jaw below them: an open jaw moves the chin and the jaw line
+    x0, x1 = mouth[:, 0].min() - 0.8 * width, mouth[:, 0].max() + 0.8 * width
+    y0, y1 = mouth[:, 1].min() - 0.5 * width, mouth[:, 1].max() + 1.2 * width
     inside = np.zeros_like(changed)
     inside[int(max(y0, 0)):int(y1), int(max(x0, 0)):int(x1)] = True
     assert width > 20
     assert changed[inside].mean() > 0.10
     assert changed[~inside].mean() < 0.01
+    assert changed[inside].mean() > 20 * changed[~inside].mean()
 
 
 def test_when_the_page_is_seeked_while_playing_then_the_sound_and_the_frame_agree(session):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gltf_files import Glb, posed_positions
 from ict_heads import PARTS, ict_path
-from pxr import Usd, UsdGeom, UsdSkel
+from pxr import Usd, UsdGeom, UsdShade, UsdSkel
 
 from diviseme.generator import generate
 from diviseme.measure.skinning import SkelPoser
@@ -137,18 +137,28 @@ def test_when_the_living_head_moves_then_its_joints_are_animated(repo_root):
     assert max(np.ptp(r, axis=0).max() for r in rotations) > 1e-3
 
 
-def test_when_the_sample_head_is_exported_then_its_materials_are_pbr_with_the_skin_texture(repo_root):
-    _, _, _, head, glb = _export(repo_root / "sample_stages/shots/affluence/shot.usda")
+def test_when_the_sample_head_is_exported_then_its_materials_are_its_preview_surfaces(repo_root):
+    stage, anim, _, head, glb = _export(repo_root / "sample_stages/shots/affluence/shot.usda")
     materials = {m["name"]: m for m in glb.json["materials"]}
-    skin = materials["Skin"]["pbrMetallicRoughness"]
-    assert skin["roughnessFactor"] == pytest.approx(0.5) and skin["metallicFactor"] == 0.0
-    image = glb.json["images"][glb.json["textures"][skin["baseColorTexture"]["index"]]["source"]]
-    view = glb.json["bufferViews"][image["bufferView"]]
-    assert image["mimeType"] == "image/png"
-    assert glb.bin[view["byteOffset"]:view["byteOffset"] + 8] == b"\x89PNG\r\n\x1a\n"
-    teeth = materials["Teeth"]["pbrMetallicRoughness"]["baseColorFactor"]
-    assert teeth == pytest.approx([0.74, 0.7, 0.6, 1.0])
-    assert {"Sclera", "Iris", "Pupil"} <= set(materials)  # the eyes' GeomSubsets
+    textured = 0
+    for prim in Usd.PrimRange(skeleton_of(stage, anim)[1]):
+        if not prim.IsA(UsdShade.Material):
+            continue
+        shader = UsdShade.Material(prim).ComputeSurfaceSource()[0]
+        pbr = materials[prim.GetName()]["pbrMetallicRoughness"]
+        value = {i.GetBaseName(): i.Get() for i in shader.GetInputs()}
+        assert pbr["roughnessFactor"] == pytest.approx(value.get("roughness", 0.5))
+        assert pbr["metallicFactor"] == pytest.approx(value.get("metallic", 0.0))
+        assert pbr["baseColorFactor"][3] == pytest.approx(value.get("opacity", 1.0))
+        if shader.GetInput("diffuseColor").HasConnectedSource():
+            image = glb.json["images"][glb.json["textures"][pbr["baseColorTexture"]["index"]]["source"]]
+            view = glb.json["bufferViews"][image["bufferView"]]
+            assert image["mimeType"] == "image/png"
+            assert glb.bin[view["byteOffset"]:view["byteOffset"] + 8] == b"\x89PNG\r\n\x1a\n"
+            textured += 1
+        else:
+            assert pbr["baseColorFactor"][:3] == pytest.approx(list(value["diffuseColor"]))
+    assert textured >= 1 and len(materials) >= 4
 
 
 def _validator(repo_root):
