@@ -180,3 +180,40 @@ def test_when_the_page_is_seeked_while_playing_then_the_sound_and_the_frame_agre
     assert paused["audioTime"] > sought["audioTime"]  # it played on from the frame sought
     assert abs(paused["frame"] - int(paused["audioTime"] * fps)) <= 1
     assert paused["shown"] == str(data["frames"][paused["frame"]]["frame"])
+
+
+@pytest.fixture()
+def stream_server():
+    """A real `diviseme serve` on a free port; its ws:// URL."""
+    import importlib.util
+    import re
+    import sys
+
+    if importlib.util.find_spec("diviseme.console.serve") is None:
+        pytest.skip("diviseme serve is not in this build")
+    process = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0", "--no-motion"],
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        line = process.stderr.readline()
+        found = re.search(r"ws://[\d.]+:(\d+)", line)
+        assert found, line
+        yield f"ws://127.0.0.1:{found.group(1)}"
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+def test_when_live_mode_connects_to_diviseme_serve_then_the_page_poses_the_head_from_its_frames(
+        session, stream_server, tmp_path):
+    browser_command()
+    plan = [{"do": "live", "url": stream_server, "text": "Bob bought a big apple.", "frames": 12,
+             "timeout": 20000}]
+    with served(session["folder"] / "site") as url:
+        live = drive(url, plan, tmp_path)[0]
+    assert live["mode"] == "live" and live["liveFrames"] >= 12
+    frame = live["lastLive"]
+    assert set(frame["weights"]) >= {"au02_lipsPressed", "au09_jawOpenWide"}
+    for au, weight in frame["weights"].items():
+        if au in live["influences"]["Face"]:
+            assert abs(live["influences"]["Face"][au] - weight) < 1e-6, au
+    assert live["shown"] == str(frame["frame"])

@@ -140,10 +140,10 @@ def test_when_the_living_head_moves_then_its_joints_are_animated(repo_root):
 def test_when_the_sample_head_is_exported_then_its_materials_are_its_preview_surfaces(repo_root):
     stage, anim, _, head, glb = _export(repo_root / "sample_stages/shots/affluence/shot.usda")
     materials = {m["name"]: m for m in glb.json["materials"]}
+    usd = {p.GetName(): p for p in stage.Traverse() if p.IsA(UsdShade.Material)}
     textured = 0
-    for prim in Usd.PrimRange(skeleton_of(stage, anim)[1]):
-        if not prim.IsA(UsdShade.Material):
-            continue
+    for name in materials:  # the materials the meshes and their GeomSubsets bind
+        prim = usd[name]
         shader = UsdShade.Material(prim).ComputeSurfaceSource()[0]
         pbr = materials[prim.GetName()]["pbrMetallicRoughness"]
         value = {i.GetBaseName(): i.Get() for i in shader.GetInputs()}

@@ -51,7 +51,8 @@ class MaterialTable:
         return self._index[key]
 
     def _material(self, material: UsdShade.Material) -> dict:
-        item = {"name": material.GetPrim().GetName(), "doubleSided": False}
+        # USD viewers and the Mitsuba render show both sides of a mesh (Storm culls none by default)
+        item = {"name": material.GetPrim().GetName(), "doubleSided": True}
         shader = material.ComputeSurfaceSource()[0]
         if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
             self.notes.append(f"{material.GetPath()}: no UsdPreviewSurface; exported as grey")

@@ -1,4 +1,16 @@
-// Live mode: frames from a running `diviseme serve` over WebSocket, applied as they arrive.
+// Live mode: a `diviseme serve` WebSocket (diviseme.StreamProtocol.1). Sound chunks are scheduled
+// on one AudioContext clock and each frame is shown when that clock reaches its time.
+const PROTOCOL = "diviseme.StreamProtocol.1";
+
+function pcmBuffer(context, message) {
+  const bytes = Uint8Array.from(atob(message.data), (c) => c.charCodeAt(0));
+  const pcm = new Int16Array(bytes.buffer, 0, Math.floor(bytes.length / 2));
+  const buffer = context.createBuffer(1, Math.max(pcm.length, 1), message.rate);
+  const channel = buffer.getChannelData(0);
+  for (let i = 0; i < pcm.length; i += 1) channel[i] = pcm[i] / 32768;
+  return buffer;
+}
+
 export function connectLive(url, text, on) {
   let socket;
   try {
@@ -8,6 +20,21 @@ export function connectLive(url, text, on) {
     setTimeout(on.closed, 0);
     return { close() {} };
   }
+  const context = new AudioContext();
+  const queue = [];
+  let origin = null;  // AudioContext time of the utterance's 0 s, set by its first sound
+  let ready = null;
+  let running = true;
+
+  function show() {
+    if (!running) return;
+    const now = origin === null ? Infinity : context.currentTime - origin;
+    let latest = null;
+    while (queue.length && queue[0].time <= now) latest = queue.shift();
+    if (latest) on.frame(latest, ready);
+    requestAnimationFrame(show);
+  }
+
   on.status(`connecting to ${url}`);
   socket.addEventListener("open", () => {
     on.status("connected");
@@ -16,10 +43,29 @@ export function connectLive(url, text, on) {
   socket.addEventListener("message", (event) => {
     let message;
     try { message = JSON.parse(event.data); } catch { return; }
-    if (message.type === "frame") on.frame(message);
-    else if (message.type === "error") on.status(`server: ${message.message}`);
+    if (message.type === "ready") {
+      if (message.protocol !== PROTOCOL) on.status(`server speaks ${message.protocol}; this page reads ${PROTOCOL}`);
+      ready = message;
+      origin = null;
+    } else if (message.type === "audio") {
+      if (origin === null) origin = context.currentTime + 0.15;
+      const source = context.createBufferSource();
+      source.buffer = pcmBuffer(context, message);
+      source.connect(context.destination);
+      source.start(origin + message.start);
+    } else if (message.type === "frame") {
+      queue.push(message);
+    } else if (message.type === "end") {
+      on.status(`utterance done: ${message.frames ?? "?"} frames`);
+    } else if (message.type === "error") {
+      on.status(`server: ${message.field ? `${message.field}: ` : ""}${message.message}`);
+    }
   });
-  socket.addEventListener("close", () => { on.status("offline"); on.closed(); });
+  socket.addEventListener("close", () => {
+    on.status("offline");
+    setTimeout(() => { running = false; context.close(); on.closed(); }, 0);
+  });
   socket.addEventListener("error", () => on.status(`cannot reach ${url}`));
+  requestAnimationFrame(show);
   return { close: () => socket.close() };
 }

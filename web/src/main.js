@@ -140,11 +140,12 @@ function influences() {
   return out;
 }
 
-function setWeights(channels, weights) {
-  const value = Object.fromEntries(channels.map((c, k) => [c, weights[k]]));
+// Live weights by AU name onto the morph targets of that name (heads whose shapes are the
+// AUs: the sample head, or any head after `diviseme head bake`).
+function setWeights(weights) {
   for (const { object } of state.meshes) {
     for (const [target, k] of Object.entries(object.morphTargetDictionary)) {
-      object.morphTargetInfluences[k] = value[target] ?? 0;
+      object.morphTargetInfluences[k] = weights[target] ?? 0;
     }
   }
   render();
@@ -210,7 +211,8 @@ function wire() {
       status: (text) => { $("live-status").textContent = text; },
       frame: (message) => {
         state.liveFrames += 1;
-        setWeights(message.channels, message.weights);
+        state.lastLive = message;
+        setWeights(message.weights);
         $("frame").textContent = String(message.frame);
         $("phoneme").textContent = message.phoneme || "(pause)";
         $("time").textContent = `${Number(message.time).toFixed(3)} s`;
@@ -232,6 +234,7 @@ window.diviseme = {
   get frame() { return state.frame; },
   get mode() { return state.mode; },
   get liveFrames() { return state.liveFrames; },
+  get lastLive() { return state.lastLive; },
   get shot() { return state.shot; },
   get lastShown() { return state.lastShown; },
   audioTime: () => audio.currentTime,

@@ -70,7 +70,9 @@ try {
       await page.fill("#live-text", step.text || "");
       await page.click("#live-connect");
       await page.waitForFunction((n) => window.diviseme.liveFrames >= n, step.frames, { timeout: step.timeout || 10000 });
-      results.push({ ...(await frameState()), influences: await page.evaluate(() => window.diviseme.influences()) });
+      const live = await page.evaluate(() => ({ lastLive: window.diviseme.lastLive,
+        influences: window.diviseme.influences(), status: document.getElementById("live-status").textContent }));
+      results.push({ ...(await frameState()), ...live });
     } else {
       throw new Error(`unknown step ${JSON.stringify(step)}`);
     }
