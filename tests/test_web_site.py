@@ -122,3 +122,54 @@ def test_when_the_shots_audio_file_is_gone_then_one_line_names_it(shot, tmp_path
     err = capsys.readouterr().err
     assert "gone.wav" in err and "is not found" in err
     assert not (tmp_path / "site").exists()
+
+
+def test_when_the_site_is_served_then_byte_ranges_seek_into_the_sound(site):
+    import threading
+    import urllib.error
+    import urllib.request
+
+    from diviseme.web.static_server import site_server
+
+    server = site_server(site)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    base = f"http://127.0.0.1:{server.server_address[1]}/"
+    wav = (site / "audio.wav").read_bytes()
+    try:
+        def get(path, header=None):
+            request = urllib.request.Request(base + path, headers={"Range": header} if header else {})
+            with urllib.request.urlopen(request, timeout=10) as answer:
+                return answer.status, answer.headers, answer.read()
+
+        status, headers, body = get("audio.wav", "bytes=100-199")
+        assert status == 206 and body == wav[100:200]
+        assert headers["Content-Range"] == f"bytes 100-199/{len(wav)}"
+        assert get("audio.wav", "bytes=-10")[2] == wav[-10:]
+        assert get("audio.wav", f"bytes={len(wav) - 5}-")[2] == wav[-5:]
+        status, headers, body = get("head.glb")
+        assert status == 200 and headers["Content-Type"] == "model/gltf-binary" and body[:4] == b"glTF"
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            get("audio.wav", f"bytes={len(wav) + 10}-")
+        assert refused.value.code == 416
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_when_serve_is_given_then_the_command_prints_the_address_and_serves_the_page(shot, tmp_path):
+    import re
+    import subprocess
+    import sys
+    import urllib.request
+
+    process = subprocess.Popen([sys.executable, "-m", "diviseme", "web", str(shot), "-o",
+                                str(tmp_path / "site"), "--serve", "--port", "0", "-q"],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        url = re.search(r"http://\S+/", line).group(0)
+        with urllib.request.urlopen(url, timeout=10) as answer:
+            assert answer.status == 200 and b'<canvas id="picture">' in answer.read()
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
