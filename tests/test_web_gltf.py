@@ -171,7 +171,7 @@ def _validator(repo_root):
     return [node, str(script)]
 
 
-def test_when_the_khronos_validator_reads_the_glb_then_it_finds_no_errors(exported, repo_root, tmp_path):
+def test_when_the_khronos_validator_reads_the_glb_then_it_finds_nothing_to_report(exported, repo_root, tmp_path):
     command = _validator(repo_root)
     path = tmp_path / "head.glb"
     path.write_bytes(exported[3].glb)
@@ -179,5 +179,5 @@ def test_when_the_khronos_validator_reads_the_glb_then_it_finds_no_errors(export
     report = json.loads(done.stdout)[0]["issues"]
     errors = [m for m in report["messages"] if m["severity"] == 0]
     assert report["numErrors"] == 0, errors[:5]
-    assert report["numWarnings"] == 0, report["messages"][:5]
+    assert report["numWarnings"] == 0 and report["numInfos"] == 0, report["messages"][:5]
     assert done.returncode == 0

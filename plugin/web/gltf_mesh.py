@@ -175,7 +175,10 @@ def add_mesh(doc: GltfDocument, geometry: MeshGeometry, deformer: MeshDeformer |
                   "NORMAL": doc.accessor(geometry.normals.astype(np.float32), ARRAY_BUFFER)}
     # the USD point of each vertex (exact in float32 below 2**24), for tools that map back
     attributes["_USD_POINT"] = doc.accessor(geometry.source.astype(np.float32), ARRAY_BUFFER)
-    if geometry.uvs is not None:
+    materials = [material_index(material) for material, _ in geometry.groups]
+    textured = any(i is not None and "baseColorTexture" in doc.json["materials"][i]["pbrMetallicRoughness"]
+                   for i in materials)
+    if geometry.uvs is not None and textured:  # UVs only where a texture reads them
         attributes["TEXCOORD_0"] = doc.accessor(geometry.uvs.astype(np.float32), ARRAY_BUFFER)
     if deformer is not None and deformer.skinned:
         joints, weights = _influences(deformer, geometry.source)
@@ -191,12 +194,11 @@ def add_mesh(doc: GltfDocument, geometry: MeshGeometry, deformer: MeshDeformer |
             targets.append({"POSITION": doc.sparse_accessor(len(geometry.source), moved, deltas[moved])})
             names.append(name)
     primitives = []
-    for material, triangles in geometry.groups:
+    for index, (_, triangles) in zip(materials, geometry.groups):
         tri = triangles.reshape(-1)
         dtype = np.uint16 if len(geometry.source) < 65535 else np.uint32
         primitive = {"attributes": attributes, "indices": doc.accessor(tri.astype(dtype), ELEMENT_ARRAY_BUFFER),
                      "mode": 4}
-        index = material_index(material)
         if index is not None:
             primitive["material"] = index
         if targets:
