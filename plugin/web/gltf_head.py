@@ -76,14 +76,18 @@ def _similarity(matrix: np.ndarray, where: str) -> None:
                          "cannot carry that. Apply the scale to the points", where)
 
 
+def _trs_many(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translations, unit quaternions (x, y, z, w) and scales of column 4x4s without shear."""
+    linear = matrices[:, :3, :3]
+    scale = np.linalg.norm(linear, axis=1)
+    scale[:, 0] *= np.where(np.linalg.det(linear) < 0, -1.0, 1.0)
+    rotation = Rotation.from_matrix(linear / np.where(scale == 0, 1.0, scale)[:, None, :]).as_quat()
+    return matrices[:, :3, 3].copy(), rotation / np.linalg.norm(rotation, axis=1, keepdims=True), scale
+
+
 def _trs(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Translation, unit quaternion (x, y, z, w) and scale of a column 4x4 without shear."""
-    linear = matrix[:3, :3]
-    scale = np.linalg.norm(linear, axis=0)
-    if np.linalg.det(linear) < 0:
-        scale[0] = -scale[0]
-    rotation = Rotation.from_matrix(linear / np.where(scale == 0, 1.0, scale)).as_quat()
-    return matrix[:3, 3].copy(), rotation / np.linalg.norm(rotation), scale
+    t, r, s = _trs_many(matrix[None])
+    return t[0], r[0], s[0]
 
 
 def _node_trs(node: dict, matrix: np.ndarray) -> dict:
@@ -198,18 +202,18 @@ def _add_animation(doc, skel_query, frames, fps, skel_world, inverse, joint_node
         values = np.array([deformer.shape_weights(Usd.TimeCode(f)) for f in frames], dtype=np.float64)
         channel(node, "weights", values.reshape(-1))
     if joint_nodes:
-        trs = [[_trs(skel_world @ _column(m) @ inverse)
-                for m in skel_query.ComputeJointLocalTransforms(Usd.TimeCode(f))] for f in frames]
+        local = np.array([[_column(m) for m in skel_query.ComputeJointLocalTransforms(Usd.TimeCode(f))]
+                          for f in frames])  # (frames, joints, 4, 4)
+        converted = skel_world @ local.reshape(-1, 4, 4) @ inverse
+        t, r, s = (a.reshape(len(frames), len(joint_nodes), -1) for a in _trs_many(converted))
         for j, node in enumerate(joint_nodes):
-            t = np.array([frame[j][0] for frame in trs])
-            r = np.array([frame[j][1] for frame in trs])
-            s = np.array([frame[j][2] for frame in trs])
-            flip = np.concatenate([[1.0], np.sign(np.sum(r[1:] * r[:-1], axis=1))])
-            r = r * np.cumprod(np.where(flip == 0, 1.0, flip))[:, None]  # no sign jumps
-            channel(node, "rotation", r)
-            if np.ptp(t, axis=0).max() > 0:
-                channel(node, "translation", t)
-            if np.ptp(s, axis=0).max() > 0:
-                channel(node, "scale", s)
+            q = r[:, j]
+            flip = np.concatenate([[1.0], np.sign(np.sum(q[1:] * q[:-1], axis=1))])
+            q = q * np.cumprod(np.where(flip == 0, 1.0, flip))[:, None]  # no sign jumps
+            channel(node, "rotation", q)
+            if np.ptp(t[:, j], axis=0).max() > 0:
+                channel(node, "translation", t[:, j])
+            if np.ptp(s[:, j], axis=0).max() > 0:
+                channel(node, "scale", s[:, j])
     if channels and anim is not None:
         doc.add("animations", {"name": "speech", "samplers": samplers, "channels": channels})

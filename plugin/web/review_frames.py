@@ -8,17 +8,22 @@ from pxr import Usd, UsdMedia
 from ..framerate import format_fps
 from ..tracks import Tracks
 
-__all__ = ["FRAMES_SCHEMA", "review_frames", "phoneme_at", "audio_offset"]
+__all__ = ["FRAMES_SCHEMA", "review_frames", "phonemes_at", "audio_offset"]
 
 FRAMES_SCHEMA = "diviseme.ReviewFrames.1"
 
 
-def phoneme_at(tracks: Tracks, time: float) -> str:
-    """The phone sounding at ``time`` (seconds from the first frame); "" in a pause or outside."""
-    for phone in tracks.utterance.phones if tracks.utterance else ():
-        if phone.start <= time < phone.end:
-            return "" if phone.symbol == "_" else phone.symbol
-    return ""
+def phonemes_at(tracks: Tracks, times: np.ndarray) -> list[str]:
+    """The phone sounding at each time (seconds from the first frame); "" in a pause or outside."""
+    phones = list(tracks.utterance.phones) if tracks.utterance else []
+    if not phones:
+        return [""] * len(times)
+    starts = np.array([p.start for p in phones])
+    ends = np.array([p.end for p in phones])
+    k = np.searchsorted(starts, times, side="right") - 1
+    sounding = (k >= 0) & (times < ends[np.clip(k, 0, None)])
+    return ["" if not ok or phones[i].symbol == "_" else phones[i].symbol
+            for i, ok in zip(np.clip(k, 0, None), sounding)]
 
 
 def audio_offset(stage: Usd.Stage, audio_path: str | None, start_frame: int) -> float:
@@ -38,9 +43,10 @@ def review_frames(tracks: Tracks, shot: str, glb: str, audio: dict | None,
                   meshes: dict[str, list[str]]) -> dict:
     """The JSON the page reads: ``frames`` rows hold ``weights`` in the order of ``channels``."""
     weights = np.round(np.asarray(tracks.weights, dtype=np.float64), 7)
-    rows = [{"frame": int(f), "time": round(float(t), 9), "phoneme": phoneme_at(tracks, float(t)),
+    times = np.asarray(tracks.times, dtype=np.float64)
+    rows = [{"frame": int(f), "time": round(float(t), 9), "phoneme": phone,
              "weights": [float(w) for w in weights[i]]}
-            for i, (f, t) in enumerate(zip(tracks.frames, tracks.times))]
+            for i, (f, t, phone) in enumerate(zip(tracks.frames, times, phonemes_at(tracks, times)))]
     utterance = tracks.utterance
     return {
         "schema": FRAMES_SCHEMA,
