@@ -206,14 +206,16 @@ def stream_server():
 def test_when_live_mode_connects_to_diviseme_serve_then_the_page_poses_the_head_from_its_frames(
         session, stream_server, tmp_path):
     browser_command()
-    plan = [{"do": "live", "url": stream_server, "text": "Bob bought a big apple.", "frames": 12,
-             "timeout": 20000}]
+    plan = [{"do": "live", "url": stream_server, "text": "Bob bought a big apple, and Mary made a map.",
+             "timeout": 30000}]
     with served(session["folder"] / "site") as url:
         live = drive(url, plan, tmp_path)[0]
-    assert live["mode"] == "live" and live["liveFrames"] >= 12
-    frame = live["lastLive"]
-    assert set(frame["weights"]) >= {"au02_lipsPressed", "au09_jawOpenWide"}
-    for au, weight in frame["weights"].items():
-        if au in live["influences"]["Face"]:
-            assert abs(live["influences"]["Face"][au] - weight) < 1e-6, au
-    assert live["shown"] == str(frame["frame"])
+    counts, log = live["counts"], live["log"]
+    assert live["mode"] == "live" and counts["ended"] == 1
+    assert live["status"] == f"utterance done: {counts['received']} frames" and counts["received"] > 40
+    # software WebGL draws a few pictures a second: each one shows the frame the sound is at
+    assert counts["shown"] == len(log) >= 3
+    assert [e["frame"] for e in log] == sorted({e["frame"] for e in log})
+    assert max(e["error"] for e in log) < 1e-6  # the head's influences are the frame's weights
+    assert max(e["peak"] for e in log) > 0.2
+    assert live["shown"] == str(live["lastLive"]["frame"])

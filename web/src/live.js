@@ -23,15 +23,20 @@ export function connectLive(url, text, on) {
   const context = new AudioContext();
   const queue = [];
   let origin = null;  // AudioContext time of the utterance's 0 s, set by its first sound
+  let fresh = true;  // the next sound starts an utterance
   let ready = null;
   let running = true;
+  const counts = { received: 0, shown: 0, ended: 0 };
 
   function show() {
     if (!running) return;
     const now = origin === null ? Infinity : context.currentTime - origin;
     let latest = null;
     while (queue.length && queue[0].time <= now) latest = queue.shift();
-    if (latest) on.frame(latest, ready);
+    if (latest) {
+      counts.shown += 1;
+      on.frame(latest, ready);
+    }
     requestAnimationFrame(show);
   }
 
@@ -46,16 +51,19 @@ export function connectLive(url, text, on) {
     if (message.type === "ready") {
       if (message.protocol !== PROTOCOL) on.status(`server speaks ${message.protocol}; this page reads ${PROTOCOL}`);
       ready = message;
-      origin = null;
     } else if (message.type === "audio") {
-      if (origin === null) origin = context.currentTime + 0.15;
+      if (fresh) origin = context.currentTime + 0.15;
+      fresh = false;
       const source = context.createBufferSource();
       source.buffer = pcmBuffer(context, message);
       source.connect(context.destination);
       source.start(origin + message.start);
     } else if (message.type === "frame") {
+      counts.received += 1;
       queue.push(message);
     } else if (message.type === "end") {
+      counts.ended += 1;
+      fresh = true;
       on.status(`utterance done: ${message.frames ?? "?"} frames`);
     } else if (message.type === "error") {
       on.status(`server: ${message.field ? `${message.field}: ` : ""}${message.message}`);
@@ -67,5 +75,5 @@ export function connectLive(url, text, on) {
   });
   socket.addEventListener("error", () => on.status(`cannot reach ${url}`));
   requestAnimationFrame(show);
-  return { close: () => socket.close() };
+  return { close: () => socket.close(), counts: () => ({ ...counts, queued: queue.length }) };
 }

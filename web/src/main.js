@@ -24,7 +24,7 @@ key.position.set(0.4, 0.6, 1.0);
 scene.add(key);
 
 const state = { shot: null, frame: -1, mixer: null, meshes: [], camera: null, playing: false,
-                mode: "shot", live: null, liveFrames: 0 };
+                mode: "shot", live: null, liveFrames: 0, liveLog: [] };
 
 function resize() {
   const width = canvas.clientWidth, height = canvas.clientHeight;
@@ -207,12 +207,21 @@ function wire() {
     pause();
     state.mode = "live";
     state.liveFrames = 0;
+    state.liveLog = [];
     state.live = connectLive($("live-url").value, $("live-text").value, {
       status: (text) => { $("live-status").textContent = text; },
       frame: (message) => {
         state.liveFrames += 1;
         state.lastLive = message;
         setWeights(message.weights);
+        // what the head shows against what the frame says, per shown frame (read by the tests)
+        let error = 0;
+        for (const [mesh, byName] of Object.entries(influences())) {
+          for (const [target, value] of Object.entries(byName)) {
+            if (target in message.weights) error = Math.max(error, Math.abs(value - message.weights[target]));
+          }
+        }
+        state.liveLog.push({ frame: message.frame, peak: Math.max(0, ...Object.values(message.weights)), error });
         $("frame").textContent = String(message.frame);
         $("phoneme").textContent = message.phoneme || "(pause)";
         $("time").textContent = `${Number(message.time).toFixed(3)} s`;
@@ -235,6 +244,8 @@ window.diviseme = {
   get mode() { return state.mode; },
   get liveFrames() { return state.liveFrames; },
   get lastLive() { return state.lastLive; },
+  get liveLog() { return state.liveLog; },
+  liveCounts: () => (state.live ? state.live.counts() : null),
   get shot() { return state.shot; },
   get lastShown() { return state.lastShown; },
   audioTime: () => audio.currentTime,

@@ -69,8 +69,12 @@ try {
       await page.fill("#live-url", step.url);
       await page.fill("#live-text", step.text || "");
       await page.click("#live-connect");
-      await page.waitForFunction((n) => window.diviseme.liveFrames >= n, step.frames, { timeout: step.timeout || 10000 });
-      const live = await page.evaluate(() => ({ lastLive: window.diviseme.lastLive,
+      // every frame of the utterance received and its last one shown
+      await page.waitForFunction(() => {
+        const c = window.diviseme.liveCounts();
+        return c && c.ended > 0 && c.queued === 0;
+      }, null, { timeout: step.timeout || 10000 });
+      const live = await page.evaluate(() => ({ lastLive: window.diviseme.lastLive, counts: window.diviseme.liveCounts(), log: window.diviseme.liveLog,
         influences: window.diviseme.influences(), status: document.getElementById("live-status").textContent }));
       results.push({ ...(await frameState()), ...live });
     } else {
