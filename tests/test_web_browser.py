@@ -13,7 +13,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 from pxr import Usd, UsdGeom, UsdSkel
-from web_shots import shot_with_sound
+from web_shots import built_player, shot_with_sound
 
 from diviseme.console import web
 from diviseme.measure.skinning import SkelPoser
@@ -96,6 +96,7 @@ def _stage_weights(shot: Path, frame: int) -> dict[str, dict[str, float]]:
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     browser_command()
+    built_player()
     from conftest import SHARED_DATA
 
     folder = tmp_path_factory.mktemp("browser")

@@ -8,7 +8,7 @@ import wave
 
 import numpy as np
 import pytest
-from web_shots import shot_with_sound
+from web_shots import built_player, shot_with_sound
 
 from diviseme.console import web
 from diviseme.speech.audio import read_audio
@@ -18,6 +18,7 @@ from diviseme.web.review_frames import FRAMES_SCHEMA
 
 @pytest.fixture(scope="module")
 def shot(tmp_path_factory):
+    built_player()
     from conftest import SHARED_DATA
 
     shared = SHARED_DATA if (SHARED_DATA / "SOURCES.md").is_file() else None
@@ -94,6 +95,7 @@ def test_when_the_input_is_not_a_shot_with_sound_then_one_line_says_why_and_noth
 
 
 def test_when_the_shot_has_no_audio_and_silent_is_given_then_the_page_plays_on_a_clock(repo_root, tmp_path):
+    built_player()
     out = tmp_path / "site"
     assert web.main([str(repo_root / "sample_stages/shots/affluence/shot.usda"), "-o", str(out),
                      "--silent", "-q"]) == 0

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from diviseme.console import generate, say
+from diviseme.errors import SystemFailure
 
 ARCTIC_LAB = Path("alignments") / "hts" / "arctic_a0009_phone.lab"
 ARCTIC_WAV = Path("audio") / "arctic_a0009.wav"
@@ -21,3 +24,13 @@ def shot_with_sound(folder: Path, shared: Path | None, *motion: str) -> Path:
         code = say.main(["Bob bought a big apple.", "-o", str(shot), "-q", *motion])
     assert code == 0
     return shot
+
+
+def built_player() -> Path:
+    """The review page built by vite (``make web``, or now with npm), or a skip saying why not."""
+    from diviseme.web.player import player_folder
+
+    try:
+        return player_folder()
+    except SystemFailure as exc:
+        pytest.skip(f"the review page cannot be built here: {exc}")
