@@ -78,13 +78,18 @@ def test_when_a_site_is_written_again_then_it_replaces_the_earlier_one(site, sho
 
 @pytest.mark.parametrize("case, message", [
     ("head", "not a diviseme shot"),
+    ("headless", "cannot open"),
     ("silent", "the shot has no audio"),
     ("text", "not a USD file"),
     ("missing", "no such file"),
 ])
 def test_when_the_input_is_not_a_shot_with_sound_then_one_line_says_why_and_nothing_is_written(
         repo_root, tmp_path, capsys, case, message):
-    shot = {"head": repo_root / "sample_stages/head/head.usda",
+    headless = tmp_path / "headless"
+    headless.mkdir()
+    for p in (repo_root / "sample_stages/shots/affluence").glob("shot*.usda"):
+        (headless / p.name).write_text(p.read_text().replace("@diviseme_sample_head.usda@", "@./gone.usda@"))
+    shot = {"head": repo_root / "sample_stages/head/head.usda", "headless": headless / "shot.usda",
             "silent": repo_root / "sample_stages/shots/affluence/shot.usda",
             "text": repo_root / "README.md", "missing": tmp_path / "none.usda"}[case]
     out = tmp_path / "out" / "site"

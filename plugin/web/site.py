@@ -17,6 +17,7 @@ from ..speech.audio import read_audio, write_wav
 from ..usd.open_stage import open_stage
 from ..usd.schema import read_speech
 from ..usd.shot_tracks import speaking_prims, tracks_from_shot
+from ..usd.validate.gate import refuse_unusable
 from .gltf_head import head_gltf
 from .player import player_folder
 from .review_frames import FRAMES_SCHEMA, audio_offset, review_frames
@@ -62,6 +63,7 @@ def write_site(shot: str | os.PathLike, out: str | os.PathLike, *, character: st
     shot, out = Path(shot), Path(out)
     _check_target(out)
     stage = open_stage(shot)
+    refuse_unusable(stage, str(shot))  # a head reference that does not resolve, a head not posable
     if not speaking_prims(stage):
         raise InputError("not a diviseme shot: no SkelAnimation with DivisemeSpeechAPI (a head "
                          "alone has none); make a shot with diviseme generate, say or sync", str(shot))
