@@ -180,3 +180,22 @@ def test_when_serve_is_given_then_the_command_prints_the_address_and_serves_the_
     finally:
         process.terminate()
         process.wait(timeout=10)
+
+
+def test_when_the_shot_has_two_characters_then_prim_path_picks_the_one_shown(repo_root, tmp_path, capsys):
+    from diviseme.console import generate
+
+    built_player()
+    shot = tmp_path / "two" / "shot.usda"
+    line = repo_root / "sample_stages/shots/affluence/input.json"
+    other = repo_root / "sample_stages/shots/all-visemes/input.json"
+    assert generate.main([str(line), "-o", str(shot), "--prim-path", "/World/chars/ann", "-q"]) == 0
+    assert generate.main([str(other), "--add-to", str(shot), "--prim-path", "/World/chars/bob", "-q"]) == 0
+    assert web.main([str(shot), "-o", str(tmp_path / "both"), "--silent"]) == 1
+    assert "give --prim-path" in capsys.readouterr().err
+    assert web.main([str(shot), "-o", str(tmp_path / "bob"), "--silent", "--prim-path",
+                     "/World/chars/bob", "-q"]) == 0
+    data = json.loads((tmp_path / "bob" / "frames.json").read_text())
+    bob = tracks_from_shot(shot, "/World/chars/bob")
+    assert len(data["frames"]) == len(bob.times)
+    assert np.abs(np.array([r["weights"] for r in data["frames"]]) - bob.weights).max() < 1e-6
