@@ -20,6 +20,8 @@ COMMANDS = {
     "render": "render",
     "preview": "preview",
     "say": "say",
+    "stream": "stream",
+    "serve": "serve",
     "sync": "sync",
     "retime": "retime",
     "export": "export",
