@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from pxr import Usd, UsdGeom, UsdSkel
+from pxr import Gf, Usd, UsdGeom, UsdSkel
 from web_shots import built_player, shot_with_sound
 
 from diviseme.console import web
@@ -192,7 +192,7 @@ def stream_server():
 
     if importlib.util.find_spec("diviseme.console.serve") is None:
         pytest.skip("diviseme serve is not in this build")
-    process = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0", "--no-motion"],
+    process = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0", "--seed", "3"],
                                stderr=subprocess.PIPE, text=True)
     try:
         line = process.stderr.readline()
@@ -220,3 +220,24 @@ def test_when_live_mode_connects_to_diviseme_serve_then_the_page_poses_the_head_
     assert max(e["error"] for e in log) < 1e-6  # the head's influences are the frame's weights
     assert max(e["peak"] for e in log) > 0.2
     assert live["shown"] == str(live["lastLive"]["frame"])
+    # the living head's joints: the bone is the skeleton's rest rotation times the streamed one
+    rest = _rest_rotations(session["shot"])
+    joints = live["lastLive"]["joints"]
+    assert joints
+    for name, q in joints.items():
+        key = name.split("/")[-1]
+        x, y, z, w = rest[key]
+        expected = Gf.Quatd(w, x, y, z) * Gf.Quatd(q[3], q[0], q[1], q[2])
+        want = [*expected.GetImaginary(), expected.GetReal()]
+        got = live["bones"][key]
+        assert min(np.abs(np.subtract(got, want)).max(), np.abs(np.add(got, want)).max()) < 1e-5, key
+    assert any(abs(q[3]) < 0.99999 for q in joints.values())  # the head moved
+
+
+def _rest_rotations(shot: Path) -> dict[str, list[float]]:
+    """Each joint's rest rotation (x, y, z, w) from the head's Skeleton, by its last name."""
+    stage = Usd.Stage.Open(str(shot))
+    skel = UsdSkel.Skeleton(next(p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)))
+    _, rotations, _ = UsdSkel.DecomposeTransforms(skel.GetRestTransformsAttr().Get())
+    return {str(n).split("/")[-1]: [*r.GetImaginary(), r.GetReal()]
+            for n, r in zip(skel.GetJointsAttr().Get(), rotations)}

@@ -34,6 +34,9 @@ class HeadGltf:
     joints: list[str]
     frames: list[int]
     notes: list[str] = field(default_factory=list)
+    #: what live mode needs to pose joints from streamed rotations (q_rest * q_motion in USD):
+    #: each joint's rest rotation and the stage-to-glTF rotation, as glTF (x, y, z, w)
+    skeleton: dict = field(default_factory=dict)
 
 
 def _column(matrix) -> np.ndarray:
@@ -184,7 +187,21 @@ def head_gltf(stage: Usd.Stage, anim: Usd.Prim, frames: list[int], fps: float) -
         raise StageError("the head has no visible mesh to export", str(root.GetPath()))
     _add_camera(doc, stage, convert, start)
     _add_animation(doc, skel_query, frames, fps, skel_world, inverse, joint_nodes, weight_nodes)
-    return HeadGltf(doc.glb(), mesh_targets, joints, list(frames), notes)
+    return HeadGltf(doc.glb(), mesh_targets, joints, list(frames), notes,
+                    _live_skeleton(skeleton, joints, skel_world, inverse))
+
+
+def _live_skeleton(skeleton: Usd.Prim, joints: list[str], skel_world: np.ndarray,
+                   inverse: np.ndarray) -> dict:
+    rest = UsdSkel.Skeleton(skeleton).GetRestTransformsAttr().Get()
+    if not joints or rest is None or len(rest) != len(joints):
+        return {}
+    _, rotations, _ = _trs_many(np.array([skel_world @ _column(m) @ inverse for m in rest]))
+    linear = skel_world[:3, :3] / np.linalg.norm(skel_world[:3, 0])
+    axis = Rotation.from_matrix(linear).as_quat()
+    return {"rest_rotations": {name.split("/")[-1]: [float(v) for v in q]
+                               for name, q in zip(joints, rotations)},
+            "axis": [float(v) for v in axis]}
 
 
 def _add_animation(doc, skel_query, frames, fps, skel_world, inverse, joint_nodes, weight_nodes) -> None:

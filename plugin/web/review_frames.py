@@ -40,7 +40,7 @@ def audio_offset(stage: Usd.Stage, audio_path: str | None, start_frame: int) -> 
 
 
 def review_frames(tracks: Tracks, shot: str, glb: str, audio: dict | None,
-                  meshes: dict[str, list[str]]) -> dict:
+                  meshes: dict[str, list[str]], skeleton: dict | None = None) -> dict:
     """The JSON the page reads: ``frames`` rows hold ``weights`` in the order of ``channels``."""
     weights = np.round(np.asarray(tracks.weights, dtype=np.float64), 7)
     times = np.asarray(tracks.times, dtype=np.float64)
@@ -59,6 +59,7 @@ def review_frames(tracks: Tracks, shot: str, glb: str, audio: dict | None,
         "glb": glb,
         "audio": audio,
         "meshes": meshes,
+        "skeleton": skeleton or {},
         "phones": [{"phone": p.symbol, "start": p.start, "end": p.end}
                    for p in (utterance.phones if utterance else ())],
         "frames": rows,

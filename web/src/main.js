@@ -24,7 +24,7 @@ key.position.set(0.4, 0.6, 1.0);
 scene.add(key);
 
 const state = { shot: null, frame: -1, mixer: null, meshes: [], camera: null, playing: false,
-                mode: "shot", live: null, liveFrames: 0, liveLog: [] };
+                mode: "shot", live: null, liveFrames: 0, liveLog: [], bones: {} };
 
 function resize() {
   const width = canvas.clientWidth, height = canvas.clientHeight;
@@ -151,6 +151,27 @@ function setWeights(weights) {
   render();
 }
 
+// Streamed joint rotations (USD: q_rest * q_motion, the motion in the joint's rest frame),
+// carried into glTF space by the stage's rotation and put on each bone's rest rotation.
+function setJoints(joints) {
+  const skeleton = state.shot.skeleton || {};
+  if (!joints || !skeleton.rest_rotations) return;
+  const axis = new THREE.Quaternion(...skeleton.axis);
+  const back = axis.clone().invert();
+  for (const [name, q] of Object.entries(joints)) {
+    const key = name.split("/").pop();
+    const bone = state.bones[key];
+    const rest = skeleton.rest_rotations[key];
+    if (!bone || !rest) continue;
+    const motion = axis.clone().multiply(new THREE.Quaternion(...q)).multiply(back);
+    bone.quaternion.copy(new THREE.Quaternion(...rest).multiply(motion));
+  }
+}
+
+function bones() {
+  return Object.fromEntries(Object.entries(state.bones).map(([name, b]) => [name, b.quaternion.toArray()]));
+}
+
 // A glTF-space point (metres) in the picture's CSS pixels from its top-left corner.
 function project(x, y, z) {
   const v = new THREE.Vector3(x, y, z).project(state.camera);
@@ -172,6 +193,7 @@ async function load() {
       const name = link && link.meshes !== undefined ? gltf.parser.json.meshes[link.meshes].name : object.name;
       state.meshes.push({ name, object });
     }
+    if (object.isBone) state.bones[object.name] = object;
     if (object.isMesh) object.frustumCulled = false;  // skinned bounds follow the rest pose
   });
   if (gltf.animations.length) {
@@ -213,6 +235,7 @@ function wire() {
       frame: (message) => {
         state.liveFrames += 1;
         state.lastLive = message;
+        setJoints(message.joints);
         setWeights(message.weights);
         // what the head shows against what the frame says, per shown frame (read by the tests)
         let error = 0;
@@ -250,7 +273,7 @@ window.diviseme = {
   get lastShown() { return state.lastShown; },
   audioTime: () => audio.currentTime,
   frameOfAudio,
-  seek, play, pause, influences, project, render,
+  seek, play, pause, influences, bones, project, render,
 };
 wire();
 window.diviseme.ready = load().then(() => { requestAnimationFrame(tick); return true; }, (error) => {

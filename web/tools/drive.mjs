@@ -75,7 +75,7 @@ try {
         return c && c.ended > 0 && c.queued === 0;
       }, null, { timeout: step.timeout || 10000 });
       const live = await page.evaluate(() => ({ lastLive: window.diviseme.lastLive, counts: window.diviseme.liveCounts(), log: window.diviseme.liveLog,
-        influences: window.diviseme.influences(), status: document.getElementById("live-status").textContent }));
+        influences: window.diviseme.influences(), bones: window.diviseme.bones(), status: document.getElementById("live-status").textContent }));
       results.push({ ...(await frameState()), ...live });
     } else {
       throw new Error(`unknown step ${JSON.stringify(step)}`);
