@@ -199,3 +199,24 @@ def test_when_the_shot_has_two_characters_then_prim_path_picks_the_one_shown(rep
     bob = tracks_from_shot(shot, "/World/chars/bob")
     assert len(data["frames"]) == len(bob.times)
     assert np.abs(np.array([r["weights"] for r in data["frames"]]) - bob.weights).max() < 1e-6
+
+
+def test_when_the_page_is_not_built_then_diviseme_web_builds_it_with_npm(shot, tmp_path, capsys):
+    import shutil
+
+    from diviseme.web import player
+
+    built_player()
+    if shutil.which("npm") is None:
+        pytest.skip("npm is not installed")
+    aside = tmp_path / "player-aside"
+    shutil.move(str(player.PLAYER), aside)
+    try:
+        assert web.main([str(shot), "-o", str(tmp_path / "site")]) == 0
+        assert "building the review player: npm run build" in capsys.readouterr().err
+        assert (player.PLAYER / "index.html").is_file()
+        assert (tmp_path / "site" / "index.html").read_text() == (player.PLAYER / "index.html").read_text()
+    finally:
+        if not (player.PLAYER / "index.html").is_file():
+            shutil.rmtree(player.PLAYER, ignore_errors=True)
+            shutil.move(str(aside), player.PLAYER)

@@ -33,7 +33,7 @@ def build_player(log: Callable[[str], None] = lambda _m: None) -> Path:
     steps = ([] if (SOURCE / "node_modules" / ".package-lock.json").is_file()
              else [[npm, "ci", "--no-audit", "--no-fund"]]) + [[npm, "run", "build"]]
     for step in steps:
-        log(f"building the review player: {' '.join(Path(step[0]).name if i == 0 else a for i, a in enumerate(step))}")
+        log(f"building the review player: npm {' '.join(step[1:])}")
         done = subprocess.run(step, cwd=SOURCE, capture_output=True, text=True)
         if done.returncode != 0:
             tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
