@@ -8,6 +8,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +36,7 @@ class Settings:
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's ``raw`` layer
     colorspace: str | None = None  # colorspaces.json's name; None: its default, lin_rec709
     conform: str = "expandAperture"  # UsdRenderSettings' aspectRatioConformPolicy
+    threads: int | None = None  # Dr.Jit worker threads; None: every core (render-review.md)
 
 
 @dataclass
@@ -111,6 +113,23 @@ def _depth_to_z(distance: np.ndarray, fov_x_deg: float, near: float) -> np.ndarr
     return np.where(distance > 0, distance * cos + near, 0.0).astype(np.float32)
 
 
+@contextmanager
+def _thread_count(threads: int | None):
+    """Dr.Jit's worker threads set for one render and put back after it (None: unchanged).
+    With one thread a frame has the same pixels whatever else loads the CPU."""
+    if not threads:
+        yield
+        return
+    import drjit as dr
+
+    before = dr.thread_count()
+    dr.set_thread_count(threads)
+    try:
+        yield
+    finally:
+        dr.set_thread_count(before)
+
+
 class FrameRenderer:
     """One shot's scene in one variant; ``render(frame)`` returns the layers and stats."""
 
@@ -147,8 +166,9 @@ class FrameRenderer:
         import mitsuba as mi
 
         self.shot.pose(frame, rest=rest)
-        img = np.array(mi.render(self.shot.scene, seed=self.settings.seed,
-                                 spp=self.settings.spp), dtype=np.float32)
+        with _thread_count(self.settings.threads if self.jit else None):
+            img = np.array(mi.render(self.shot.scene, seed=self.settings.seed,
+                                     spp=self.settings.spp), dtype=np.float32)
         stats = KernelStats.collect(self.jit)
         # Channels: R G B A, then the aov integrator's depth, normal XYZ, albedo RGB.
         layers = {"RGBA": img[:, :, 0:4], "depth": _depth_to_z(img[:, :, 4], self.shot.view.fov_x_deg,
@@ -174,6 +194,7 @@ class FrameRenderer:
             "stage": str(shot.path), "shot": shot.name, "frame": int(frame),
             "timeCode": float(frame), "framesPerSecond": shot.fps, "fps": format_fps(shot.fps),
             "variant": self.choice.variant, "spp": self.settings.spp, "seed": self.settings.seed,
+            "threads": self.settings.threads or 0,  # 0: every core
             "denoised": self.denoiser is not None,
             "camera": shot.view.source, "lights": shot.light_source,
             "colorSpace": f"{self.space.ocio} ({self.space.description})",

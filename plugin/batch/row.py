@@ -37,6 +37,7 @@ class Options:
     resolution: str | None = None  # None: diviseme render's own default
     spp: int | None = None  # None: the preset's (64 without one)
     quality: str | None = None  # draft, review or final (render/quality.json); None: none
+    threads: int | None = None  # render threads a row; None: every core
 
     def render_args(self) -> list[str]:
         """What ``diviseme render`` is given beyond the stage, output and frames."""
@@ -47,6 +48,8 @@ class Options:
             out += ["--quality", self.quality]
         if self.spp:
             out += ["--spp", str(self.spp)]
+        if self.threads:
+            out += ["--threads", str(self.threads)]
         return out
 
     def render_settings(self):
@@ -58,7 +61,7 @@ class Options:
         from ..render.quality import sample_settings
 
         spp, denoise = sample_settings(self.quality, self.spp, None)
-        return RenderSettings(*size, spp=spp, denoise=denoise)
+        return RenderSettings(*size, spp=spp, denoise=denoise, threads=self.threads)
 
 
 def file_digest(path: Path) -> str:

@@ -49,6 +49,9 @@ def build_parser():
                    help="render quality preset (samples and denoising); --spp overrides its "
                         "samples")
     p.add_argument("--spp", type=int, default=None, help="render samples per pixel")
+    p.add_argument("--threads", type=int, default=None,
+                   help="render threads a row (default: every core); 1: the same pixels "
+                        "however loaded the machine is")
     p.add_argument("--validate", action="store_true", help="check each shot stage; errors fail the row")
     p.add_argument("--dry-run", action="store_true", help="list what would run and what is skipped")
     p.add_argument("--force", action="store_true", help="rebuild every row, current or not")
@@ -111,11 +114,15 @@ def body(args) -> int:
         parse_frame_range(args.frames)
     shard = parse_shard(args.shard)
     manifest = read_manifest(args.manifest, row_defaults(args))
-    if (args.resolution or args.spp is not None or args.quality) and not args.render:
-        raise UsageError("--resolution, --spp and --quality need --render")
+    if (args.resolution or args.spp is not None or args.quality or args.threads) \
+            and not args.render:
+        raise UsageError("--resolution, --spp, --quality and --threads need --render")
+    if args.threads is not None and args.threads < 1:
+        raise UsageError(f"--threads must be 1 or more, not {args.threads}")
     check_size(args.resolution, args.spp)
     options = Options(render=args.render, frames=args.frames, validate=args.validate,
-                      resolution=args.resolution, spp=args.spp, quality=args.quality)
+                      resolution=args.resolution, spp=args.spp, quality=args.quality,
+                      threads=args.threads)
     outdir = Path(args.output).resolve()
     if args.dry_run:
         return _dry_run(plan(select(manifest, shard), outdir, options, args.force), args)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import InputError
 from ..pipeline.render import check_size, parse_resolution
 from ..render.colorspace import spaces as colour_spaces
 from .common import info, parser, run
@@ -61,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--colorspace", choices=sorted(colour_spaces()), default=None,
                    help="the beauty's and albedo's colour space (lin_rec709; acescg: ACEScg, "
                         "AP1 primaries), tagged in the header")
+    p.add_argument("--threads", type=int, default=None,
+                   help="render threads (default: every core); 1 gives the same pixels "
+                        "whatever else loads the CPU, at about twice the time a frame")
     p.add_argument("--compression", choices=["zip", "dwaa", "piz", "none"], default="zip")
     p.add_argument("--resume", action="store_true", help="skip frames already complete")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output (farm logs)")
@@ -78,10 +82,13 @@ def body(args: argparse.Namespace) -> int:
         args.spp = None
     if args.quality == "none":
         args.quality = None
+    if args.threads is not None and args.threads < 1:
+        raise InputError(f"--threads must be 1 or more, not {args.threads}")
     w, h = check_size(args.resolution, args.spp) or (None, None)
     spp, denoise = sample_settings(args.quality, args.spp, args.denoise)
     settings = RenderSettings(w, h, spp, args.seed, args.compression, args.camera,
-                              args.variant, denoise, args.keep_raw, args.colorspace)
+                              args.variant, denoise, args.keep_raw, args.colorspace,
+                              threads=args.threads)
     log = common_log(args)
     result = render(args.stage, args.output, args.frames, settings, resume=args.resume, log=log,
                     progress=None if args.quiet else sys.stderr)

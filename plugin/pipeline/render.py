@@ -29,6 +29,7 @@ class RenderSettings:
     denoise: bool = False  # OIDN on the CPU, OptiX on CUDA (render/denoise.py)
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's raw layer
     colorspace: str | None = None  # render/colorspaces.json: lin_rec709 (default) or acescg
+    threads: int | None = None  # render threads; None: every core; 1: bit-identical under load
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -90,7 +91,8 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
         check_available(choice.variant)
     frame_settings = Settings(width, height, settings.spp, settings.seed,
                               settings.compression, camera, settings.denoise,
-                              settings.keep_raw, settings.colorspace, asked.conform)
+                              settings.keep_raw, settings.colorspace, asked.conform,
+                              settings.threads)
     return render_frames(stage_path, output, list(frames), frame_settings, choice, resume=resume,
                          log=log, stage=stage, progress_stream=progress)
 
