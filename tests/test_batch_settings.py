@@ -87,5 +87,24 @@ def test_when_quality_is_given_without_render_then_batch_refuses_it(tmp_path, li
 
     path = _manifest(tmp_path, "id,phonemes", f"a,{line}")
     assert main(["batch", str(path), "-o", str(tmp_path / "out"), "--quality", "draft"]) == 1
-    assert "--resolution, --spp and --quality need --render" in capsys.readouterr().err
+    assert "--resolution, --spp, --quality and --threads need --render" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_when_threads_are_given_the_rows_render_with_that_many(tmp_path, line):
+    from diviseme.batch.row import Options
+
+    options = Options(render=True, resolution="24x16", spp=1, threads=1)
+    assert options.render_args()[-2:] == ["--threads", "1"]
+    assert options.render_settings().threads == 1
+    assert "--threads" not in Options(render=True).render_args()
+
+
+def test_when_threads_are_below_one_then_batch_refuses_them(tmp_path, line, capsys):
+    from diviseme.console import main
+
+    path = _manifest(tmp_path, "id,phonemes", f"a,{line}")
+    assert main(["batch", str(path), "-o", str(tmp_path / "out"), "--render", "--threads",
+                 "0"]) == 1
+    assert "--threads must be 1 or more, not 0" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
