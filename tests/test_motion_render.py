@@ -68,7 +68,8 @@ def renders(tmp_path_factory):
     choice = choose()
     out = {}
     for name, extra in (("moving", ()), ("still", ("--no-head-motion",))):
-        r = FrameRenderer(_shot(folder, name, params, *extra), Settings(W, H, SPP), choice)
+        r = FrameRenderer(_shot(folder, name, params, *extra), Settings(W, H, SPP, threads=1),
+                          choice)
         out[name] = (r, r.render(FRAME)[0]["RGBA"])
     return out, choice
 
@@ -154,8 +155,9 @@ def test_the_tilted_head_matches_the_golden_image(renders):
 
     # Made with llvm_ad_rgb at 8 spp; another variant draws other samples, so there the
     # tolerance is on the mean error and on how many pixels are far off. In the same variant
-    # two silhouette pixels once came out differently in a fresh process (cause not pinned
-    # down; every later run matched), hence a handful of pixels rather than none.
+    # the render has one thread, as a render with every core under heavy CPU load now and
+    # then draws a second noise pattern (docs/render-review.md); a handful of pixels is
+    # still allowed, as another CPU may round a silhouette pixel differently.
     result = oiio.ImageBufAlgo.compare(buf(tilted), buf(ref), 0.25, 0.125)
     same_variant = choice.variant == "llvm_ad_rgb"
     assert result.meanerror < (0.005 if same_variant else 0.04), result.meanerror

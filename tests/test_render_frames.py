@@ -39,7 +39,7 @@ def stages(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def renderer(stages, choice):
-    return FrameRenderer(stages["shot"], Settings(W, H, SPP), choice)
+    return FrameRenderer(stages["shot"], Settings(W, H, SPP, threads=1), choice)
 
 
 def _oiio_buf(rgba: np.ndarray):
@@ -89,7 +89,7 @@ def test_when_the_jaw_opens_then_only_the_mouth_region_changes(renderer):
 
 def test_a_rest_frame_matches_the_unanimated_head(renderer, stages, choice):
     rest, _ = renderer.render(1001)  # jaw weight 0 at 1001
-    still = FrameRenderer(stages["still"], Settings(W, H, SPP), choice)
+    still = FrameRenderer(stages["still"], Settings(W, H, SPP, threads=1), choice)
     head, _ = still.render(1001)
     result = _compare(rest["RGBA"], head["RGBA"], fail=0.02)
     assert result.maxerror < 0.02, result.maxerror
