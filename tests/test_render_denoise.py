@@ -60,16 +60,17 @@ def test_a_denoised_frame_is_closer_to_the_reference_than_its_raw_beauty(stage, 
 
 
 def test_the_same_frame_denoised_twice_gives_the_same_pixels(stage, choice):
-    a, _ = FrameRenderer(stage, Settings(W, H, 4, denoise=True), choice).render(1002)
-    b, _ = FrameRenderer(stage, Settings(W, H, 4, denoise=True), choice).render(1002)
+    # one render thread: two renders match bit for bit whatever loads the CPU
+    a, _ = FrameRenderer(stage, Settings(W, H, 4, denoise=True, threads=1), choice).render(1002)
+    b, _ = FrameRenderer(stage, Settings(W, H, 4, denoise=True, threads=1), choice).render(1002)
     assert np.array_equal(a["RGBA"], b["RGBA"])
 
 
 def test_when_raw_is_kept_the_exr_holds_both_pictures_and_says_which_is_which(stage, choice,
                                                                                  tmp_path):
-    plain = render_frames(stage, tmp_path / "plain", [1002], Settings(W, H, 4), choice)
-    kept = render_frames(stage, tmp_path / "kept", [1002], Settings(W, H, 4, denoise=True),
-                         choice)
+    plain = render_frames(stage, tmp_path / "plain", [1002], Settings(W, H, 4, threads=1), choice)
+    kept = render_frames(stage, tmp_path / "kept", [1002],
+                         Settings(W, H, 4, denoise=True, threads=1), choice)
     dropped = render_frames(stage, tmp_path / "dropped", [1002],
                             Settings(W, H, 4, denoise=True, keep_raw=False), choice)
     header = exr.read_header(kept.written[0])

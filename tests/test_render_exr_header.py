@@ -18,7 +18,7 @@ from diviseme.render.exr_header import cap_date, to_ndc
 
 pytestmark = pytest.mark.slow
 
-SMALL = ["--spp", "1", "--quiet"]
+SMALL = ["--spp", "1", "--quiet", "--threads", "1"]  # one thread: renders compared across runs match
 SHOTS = Path(__file__).resolve().parents[1] / "sample_stages" / "shots"
 
 
