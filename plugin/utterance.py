@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -187,6 +188,31 @@ class PhoneChecker:
                 where,
             )
         return phone
+
+    def add_run(self, phones: Sequence[Phone], starts: list[float], ends: list[float]) -> bool:
+        """Append ``phones`` (their ``starts`` and ``ends``) at once where each is the common
+        case: known, of positive duration, starting where the one before ends, and no pause
+        after a pause; False, with nothing appended, where one is not."""
+        if not phones:
+            return True
+        out = self.phones
+        if (starts[0] != self.previous_end or starts[0] < 0
+                or not ends[-1] <= MAX_UTTERANCE_SECONDS
+                or starts[1:] != ends[:-1]
+                or not all(map(operator.lt, starts, ends))):
+            return False
+        symbols = [p.symbol for p in phones]
+        inventory = self.inventory
+        if not all(map(inventory.__contains__, symbols)):
+            return False
+        if PAUSE in symbols:
+            pause = [s == PAUSE for s in symbols]
+            if (out and pause[0] and out[-1].symbol == PAUSE) or any(map(bool.__and__, pause[1:],
+                                                                         pause[:-1])):
+                return False
+        out.extend(phones)
+        self.previous_end = ends[-1]
+        return True
 
     def add(self, phone: Phone) -> None:
         """Check ``phone`` and append it: a gap becomes a pause, adjacent pauses merge."""

@@ -56,7 +56,10 @@ def plateaus(phone: np.ndarray, start: np.ndarray, end: np.ndarray, is_pause: np
             # the other frame beside the centre, unless it lies in a neighbouring contact or
             # is the frame that shows the contact before or after
             other = np.where(nearest <= centre, nearest + step, nearest - step)
-            neighbour = np.where(other > e, np.isin(phone + 1, phone), np.isin(phone - 1, phone))
+            # (``phone`` is sorted: a neighbouring contact is the next or previous one)
+            follows = phone[1:] == phone[:-1] + 1
+            neighbour = np.where(other > e, np.concatenate([follows, [False]]),
+                                 np.concatenate([[False], follows]))
             # the contacts before and after in the line (none beyond its ends: a contact
             # depends on its neighbours only, so a stream can decide it)
             before = np.concatenate([[np.nan], nearest[:-1]])

@@ -176,7 +176,7 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     cv_au, cv_deg = code.trans_au[1][cg, np.maximum(cv_v, 0)], code.trans_degree[1][cg, np.maximum(cv_v, 0)]
     pair = has_vc & has_cv
     with_cv = has_cv | neutral
-    contact = cons & np.isin(gcode, [CONSONANT_GROUPS.index(g) for g in params.contact_groups])
+    contact = cons & _contact_mask(params.contact_groups)[cg]
 
     plain = ~contact
     at_vc = np.where(pair, params.consonant_pair_at[0], params.consonant_single_at)
@@ -215,6 +215,14 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     marks = (times[order], au[order], degree[order], kind[order], phone[order])
     marks = hold_contacts(marks, held, start, end, is_pause, params, utterance.end, fps)
     return LandmarkSet(*marks, db.au_names)
+
+
+@lru_cache(maxsize=8)
+def _contact_mask(groups: tuple[str, ...]) -> np.ndarray:
+    """True for the consonant groups (by index) that hold a contact."""
+    mask = np.zeros(len(CONSONANT_GROUPS), dtype=bool)
+    mask[[CONSONANT_GROUPS.index(g) for g in groups]] = True
+    return mask
 
 
 PAUSE_CODE, CONTEXT_CODE, OTHER_CODE = -1, 100, 101

@@ -108,6 +108,7 @@ class Stream:
         self._starts: list[float] = []
         self._stressed = 0  # phones before it have their final stress
         self._scales: list[float] = []
+        self._scale_cache: dict[tuple, float] = {}
         self._next = 0  # index of the next frame to give
         self._ahead = 0.0
         self.ended = False
@@ -151,6 +152,8 @@ class Stream:
 
     def push_utterance_phones(self, phones, words) -> FrameRun:
         """Phones of an Utterance (their ``word`` an index into ``words``)."""
+        if self._take_run(phones, words):
+            return self.advance()
         for p in phones:
             text = words[p.word] if p.word is not None and p.word < len(words) else None
             self.add(p, None, None, None, text, p.word if text is not None else None)
@@ -164,6 +167,41 @@ class Stream:
             raise InputError("the utterance holds only silence: no phonemes to animate")
         self.ended = True
         return self.advance()
+
+    def _take_run(self, phones, words) -> bool:
+        """Phones of an Utterance taken at once, as ``add`` takes them one by one, where none
+        needs normalising (the common case); False, with nothing taken, otherwise."""
+        if self.ended or not phones:
+            return False
+        run, added, key = phones, [], self._word_key
+        if any(p.word is not None for p in phones):
+            count, run, n_words = len(self.words), [], len(words)
+            for p in phones:
+                w = p.word
+                text = words[w] if w is not None and w < n_words else None
+                index = None
+                if text is None:
+                    key = None
+                else:
+                    if not isinstance(text, str):
+                        return False
+                    if key != ("index", w) or not count:
+                        added.append(text)
+                        count += 1
+                        key = ("index", w)
+                    index = count - 1
+                if index != w:
+                    p = Phone(p.symbol, p.start, p.end, p.stress, index, p.label, p.where)
+                run.append(p)
+        else:
+            key = None
+        starts = [p.start for p in run]
+        if not self.checker.add_run(run, starts, [p.end for p in run]):
+            return False
+        self.words.extend(added)
+        self._word_key = key
+        self._starts.extend(starts)
+        return True
 
     def add(self, phone, start=None, end=None, stress=None, word=None, word_index=None) -> None:
         """Take one phone as ``push`` does, without making frames (``advance`` makes them)."""
@@ -235,12 +273,22 @@ class Stream:
             self._stressed = upto
         return upto
 
-    def _scale(self, chunk) -> np.ndarray:
-        words = [p.word for p in chunk if p.word is not None]
-        lo = min(words) if words else 0
-        hi = max(words) + 1 if words else 0
-        sub = [p if p.word is None else replace(p, word=p.word - lo) for p in chunk]
-        return self.reduction.phone_scales(Utterance(tuple(sub), tuple(self.words[lo:hi])))
+    def _scale(self, chunk) -> list[float]:
+        """The reduction factors of ``chunk``, each what ``phone_scales`` gives the phone
+        alone in its word (a factor depends on the phone, its stress and its word only)."""
+        cache, words = self._scale_cache, self.words
+        out = []
+        for p in chunk:
+            key = (p.symbol, p.stress, None if p.word is None else words[p.word])
+            factor = cache.get(key)
+            if factor is None:
+                alone = replace(p, word=None if p.word is None else 0)
+                factor = float(self.reduction.phone_scales(
+                    Utterance((alone,), () if p.word is None else (key[2],)))[0])
+                if len(cache) < 1 << 16:
+                    cache[key] = factor
+            out.append(factor)
+        return out
 
     def advance(self) -> FrameRun:
         """The frames that the phones taken so far make final, not given before."""

@@ -51,16 +51,15 @@ class DivisemeMouth:
         self.marks = [np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int8),
                       np.zeros(0, np.int64)]
         self._targets: list[int] = []  # indices of vowel-capable phones and pauses
+        self._is_target = {s: s == PAUSE or table.is_target(s) for s in table.phonemes.symbols}
         self._seen = 0
 
     def _index(self, phones) -> None:
-        code = self.table
-        for i in range(self._seen, len(phones)):
-            p = phones[i]
-            if p.symbol == PAUSE or code.is_target(p.symbol):
-                if self._targets and self._targets[-1] == i:
-                    continue
-                self._targets.append(i)
+        targets, is_target = self._targets, self._is_target
+        seen = self._seen
+        if targets and targets[-1] == seen:
+            seen += 1
+        targets.extend(i for i, p in enumerate(phones[seen:], seen) if is_target[p.symbol])
         self._seen = max(len(phones) - 1, 0)  # the last phone may be a pause still growing
 
     def update(self, phones, scale, final_upto: int, ended: bool) -> float:
