@@ -95,12 +95,18 @@ def hold_contacts(marks, held: ContactMarks, start, end, is_pause, params, utter
     keep = ~((times > first[k]) & (times < last[k]))
     count = len(held.phone)
     out = (
-        np.concatenate([times[keep], np.stack([first, last], 1).ravel()]),
-        np.concatenate([au[keep], np.stack([held.first_au, held.last_au], 1).ravel()]),
+        np.concatenate([times[keep], _pairs(first, last)]),
+        np.concatenate([au[keep], _pairs(held.first_au, held.last_au)]),
         np.concatenate([degree[keep], np.full(2 * count, params.contact_degree)]),
-        np.concatenate([kind[keep], np.stack([held.first_kind, held.last_kind], 1).ravel()
-                        .astype(np.int8)]),
+        np.concatenate([kind[keep], _pairs(held.first_kind, held.last_kind).astype(np.int8)]),
         np.concatenate([phone[keep], np.repeat(held.phone, 2)]),
     )
     order = np.argsort(out[0], kind="stable")
     return tuple(a[order] for a in out)
+
+
+def _pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a[0], b[0], a[1], b[1], ...``"""
+    out = np.empty(2 * len(a), dtype=np.result_type(a, b))
+    out[0::2], out[1::2] = a, b
+    return out
