@@ -85,11 +85,13 @@ def plateaus(phone: np.ndarray, start: np.ndarray, end: np.ndarray, is_pause: np
 
 def hold_contacts(marks, held: ContactMarks, start, end, is_pause, params, utterance_end: float,
                   fps: Fraction | None = None):
-    """Landmark arrays (times, au, degree, kind, phone; sorted by time) with the plateaus
-    of ``held`` added and the landmarks inside them removed."""
+    """Landmark arrays (times, au, degree, kind, phone) with the plateaus of ``held`` added
+    and the landmarks inside them removed, sorted by time (stably: landmarks at the same
+    time keep their order, the plateaus' after the others)."""
     times, au, degree, kind, phone = marks
     if not len(held.phone):
-        return marks
+        order = np.argsort(times, kind="stable")
+        return tuple(a[order] for a in marks)
     first, last = plateaus(held.phone, start, end, is_pause, params, utterance_end, fps)
     k = np.maximum(np.searchsorted(first, times, side="right") - 1, 0)
     keep = ~((times > first[k]) & (times < last[k]))

@@ -210,10 +210,7 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     held = ContactMarks(ic, np.where(has_vc[ic], vc_au[ic], cv_au[ic]),
                         np.where(with_cv[ic], cv_au[ic], vc_au[ic]),
                         np.where(has_vc[ic], VC, CV), np.where(with_cv[ic], CV, VC))
-    times, au, degree, kind, phone = parts.arrays()
-    order = np.argsort(times, kind="stable")
-    marks = (times[order], au[order], degree[order], kind[order], phone[order])
-    marks = hold_contacts(marks, held, start, end, is_pause, params, utterance.end, fps)
+    marks = hold_contacts(parts.arrays(), held, start, end, is_pause, params, utterance.end, fps)
     return LandmarkSet(*marks, db.au_names)
 
 
