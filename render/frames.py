@@ -116,7 +116,7 @@ def _depth_to_z(distance: np.ndarray, fov_x_deg: float, near: float) -> np.ndarr
 @contextmanager
 def _thread_count(threads: int | None):
     """Dr.Jit's worker threads set for one render and put back after it (None: unchanged).
-    With one thread a frame has the same pixels whatever else loads the CPU."""
+    One thread makes the renderer's second noise pattern rarer (docs/render-review.md)."""
     if not threads:
         yield
         return

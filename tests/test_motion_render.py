@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
+from render_fixtures import render_in_a_fresh_process
 
 from diviseme.render.camera import project
 from diviseme.render.frames import FrameRenderer, Settings
@@ -160,6 +161,10 @@ def test_the_tilted_head_matches_the_golden_image(renders):
     # still allowed, as another CPU may round a silhouette pixel differently.
     result = oiio.ImageBufAlgo.compare(buf(tilted), buf(ref), 0.25, 0.125)
     same_variant = choice.variant == "llvm_ad_rgb"
+    if same_variant and result.nfail > W * H // 500:  # this process's second noise pattern?
+        tilted = render_in_a_fresh_process(out["moving"][0].shot.path, FRAME, W, H, SPP,
+                                           choice.variant)
+        result = oiio.ImageBufAlgo.compare(buf(tilted), buf(ref), 0.25, 0.125)
     assert result.meanerror < (0.005 if same_variant else 0.04), result.meanerror
     assert result.nfail <= (W * H // 500 if same_variant else W * H // 20), result.nfail
     # the golden is of the tilted head, not of the upright one

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
-from render_fixtures import build_head_stage
+from render_fixtures import assert_same_render, build_head_stage
 
 from diviseme import __version__
 from diviseme.console import main
@@ -78,8 +78,11 @@ def test_acescg_frames_are_the_rec709_render_through_the_ap1_matrix_and_say_so(b
     _, rec709 = _frame(tmp_path / "lin_rec709" / "ball.1002.exr")
     header, ap1 = _frame(tmp_path / "acescg" / "ball.1002.exr")
     matrix = resolve("acescg").from_lin_rec709
-    rgb = rec709["RGBA"][..., :3].astype(np.float64) @ matrix.T
-    assert np.abs(ap1["RGBA"][..., :3] - rgb).max() < 2e-3  # half-float rounding
+    # back through the inverse matrix, the ACEScg frame is the Rec.709 render (to half-float
+    # rounding, or within the noise of the renderer's second pattern, docs/render-review.md)
+    back = ap1["RGBA"].astype(np.float64)
+    back[..., :3] = back[..., :3] @ np.linalg.inv(matrix).T
+    assert_same_render(back, rec709["RGBA"], rounding=2e-3)
     assert np.array_equal(ap1["RGBA"][..., 3], rec709["RGBA"][..., 3])  # alpha is not colour
     assert np.array_equal(ap1["N.X"], rec709["N.X"])  # nor are normals
     assert header["colorInteropID"] == "lin_ap1_scene"

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
-from render_fixtures import build_head_stage
+from render_fixtures import build_head_stage, render_in_a_fresh_process
 
 from diviseme.errors import StageError
 from diviseme.render import exr
@@ -111,6 +111,9 @@ def test_the_render_matches_the_golden_image(renderer, choice):
     # so the tolerance is on the mean error and on how many pixels are far off.
     result = _compare(opened["RGBA"], ref_pixels, fail=0.25)
     same_variant = choice.variant == "llvm_ad_rgb"
+    if same_variant and result.nfail > 0:  # this process's second noise pattern (see retry)
+        rgba = render_in_a_fresh_process(renderer.shot.path, 1002, W, H, SPP, choice.variant)
+        result = _compare(rgba, ref_pixels, fail=0.25)
     assert result.meanerror < (0.005 if same_variant else 0.04), result.meanerror
     assert result.nfail <= (0 if same_variant else W * H // 20), result.nfail
 

@@ -50,8 +50,8 @@ def build_parser():
                         "samples")
     p.add_argument("--spp", type=int, default=None, help="render samples per pixel")
     p.add_argument("--threads", type=int, default=None,
-                   help="render threads a row (default: every core); 1: the same pixels "
-                        "however loaded the machine is")
+                   help="render threads a row (default: every core); 1: a repeat render is far "
+                        "less likely to draw another noise pattern under heavy load")
     p.add_argument("--validate", action="store_true", help="check each shot stage; errors fail the row")
     p.add_argument("--dry-run", action="store_true", help="list what would run and what is skipped")
     p.add_argument("--force", action="store_true", help="rebuild every row, current or not")

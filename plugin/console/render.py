@@ -63,8 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the beauty's and albedo's colour space (lin_rec709; acescg: ACEScg, "
                         "AP1 primaries), tagged in the header")
     p.add_argument("--threads", type=int, default=None,
-                   help="render threads (default: every core); 1 gives the same pixels "
-                        "whatever else loads the CPU, at about twice the time a frame")
+                   help="render threads (default: every core); 1 makes a repeat render under heavy "
+                        "CPU load far less likely to draw another noise pattern, at about "
+                        "twice the time a frame")
     p.add_argument("--compression", choices=["zip", "dwaa", "piz", "none"], default="zip")
     p.add_argument("--resume", action="store_true", help="skip frames already complete")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output (farm logs)")

@@ -29,7 +29,7 @@ class RenderSettings:
     denoise: bool = False  # OIDN on the CPU, OptiX on CUDA (render/denoise.py)
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's raw layer
     colorspace: str | None = None  # render/colorspaces.json: lin_rec709 (default) or acescg
-    threads: int | None = None  # render threads; None: every core; 1: bit-identical under load
+    threads: int | None = None  # render threads; None: every core (docs/render-review.md)
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
