@@ -206,3 +206,25 @@ def test_when_two_batches_start_on_one_outdir_then_no_row_fails_and_a_loser_name
     report = json.loads((out / "report.json").read_text())
     assert report["counts"]["failed"] == 0
     assert not (out / ".batch.lock").exists()
+
+
+def test_a_lock_appears_whole_so_a_second_run_never_takes_it_for_a_killed_ones(tmp_path,
+                                                                                monkeypatch):
+    # the race: a lock created empty and written after could be read, between the two, as
+    # the leftover of a killed run, removed and taken, and both runs would write the folder
+    seen = []
+    real_link = os.link
+
+    def link(src, dst):
+        seen.append(json.loads(open(src, encoding="utf-8").read()))  # whole before it shows
+        return real_link(src, dst)
+
+    monkeypatch.setattr(os, "link", link)
+    with outdir_lock(tmp_path) as path:
+        assert seen and seen[0]["pid"] == os.getpid()
+        assert json.loads(path.read_text())["pid"] == os.getpid()
+        assert sorted(p.name for p in tmp_path.iterdir()) == [lock_name(None)]  # no draft left
+        with pytest.raises(DivisemeError, match="another batch is writing this folder"):
+            with outdir_lock(tmp_path):
+                pass
+    assert not list(tmp_path.iterdir())

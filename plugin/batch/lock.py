@@ -52,21 +52,24 @@ def _describe(holder: dict) -> str:
 
 
 def _take(path: Path) -> bool:
-    """Create the lock file exclusively; False when it already exists."""
+    """Create the lock file exclusively, whole; False when it already exists. The lock is
+    written beside it first and hard-linked into place, so another run never reads it empty
+    (and takes it for a killed run's) between its creation and its contents."""
     doc = {"schema": LOCK_SCHEMA, "pid": os.getpid(), "host": socket.gethostname(),
            "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds")}
+    draft = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+        with open(draft, "w", encoding="utf-8") as f:
+            f.write(json.dumps(doc) + "\n")
+        os.link(draft, path)
     except FileExistsError:
         return False
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(json.dumps(doc) + "\n")
     except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
         raise SystemFailure(f"cannot write the batch lock: {describe_os_error(exc)}",
                             str(path)) from None
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(draft)
     return True
 
 
