@@ -64,9 +64,8 @@ def _take(path: Path) -> bool:
         os.link(draft, path)
     except FileExistsError:
         return False
-    except OSError as exc:
-        raise SystemFailure(f"cannot write the batch lock: {describe_os_error(exc)}",
-                            str(path)) from None
+    except OSError as exc:  # named by the lock's own path: the folder is what cannot be written
+        raise SystemFailure(describe_os_error(exc), str(path)) from None
     finally:
         with contextlib.suppress(OSError):
             os.unlink(draft)
