@@ -47,6 +47,20 @@ def _until(ws, kind: str) -> list[dict]:
             return out
 
 
+def test_when_a_server_warms_up_then_it_has_spoken_a_whole_line_and_frozen_its_heap():
+    import gc
+
+    srv = StreamServer(SETTINGS, "127.0.0.1", 0)
+    frozen = gc.get_freeze_count()
+    try:
+        frames = srv.warm_up()
+        # "Thank you, that will be all." lasts well over a second at 30 fps
+        assert frames > 30
+        assert gc.get_freeze_count() > frozen
+    finally:
+        gc.unfreeze()
+
+
 def test_when_a_client_streams_phonemes_then_it_gets_the_offline_frames(server):
     _, url = server
     u = read_utterance(LINE)

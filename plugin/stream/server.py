@@ -24,6 +24,8 @@ __all__ = ["MAX_MESSAGE", "StreamServer", "serve_forever", "serve_workers"]
 MAX_MESSAGE = 1 << 20
 #: seconds a phone may run ahead of the wall clock (``--max-ahead``)
 MAX_AHEAD_S = 5.0
+#: the line each server speaks to itself before it listens
+WARM_UP = {"type": "text", "text": "Thank you, that will be all."}
 
 
 def _dumps(message: dict) -> str:
@@ -75,10 +77,23 @@ class StreamServer:
             if session.open:
                 self.log(f"client {peer} left mid-utterance; its phones are dropped")
 
+    def warm_up(self) -> int:
+        """Speak one short line through a session before the first client comes, so no
+        client waits on what the first line loads (modules, tables, eSpeak NG and its
+        dictionary); then freeze the heap, so the collector's full passes stay short.
+        Returns the number of frames the line made."""
+        import gc
+
+        answers = Session(self.settings, living_head=self.living_head).handle(WARM_UP)
+        gc.collect()
+        gc.freeze()
+        return sum(1 for m in answers if m["type"] == "frame")
+
     async def run(self, ready: Callable[[int], None] | None = None) -> None:
         """Serve until ``stop``; ``ready`` is called with the port once listening."""
         from websockets.asyncio.server import serve
 
+        self.warm_up()
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         extra = {"reuse_port": True} if self.reuse_port else {}
