@@ -148,8 +148,51 @@ def latency() -> dict:
     return out
 
 
+def floor(minutes: float = 60) -> dict:
+    """What a push costs before any frame is made, against the offline cost of a phone: the
+    intake of the chunk's phones (the checks ``build`` makes offline, before ``generate``)
+    and one di-viseme landmark pass over a short window (its numpy calls cost the same for
+    2 phones as for 20). Their sum over the hour bounds the di-viseme ratio from below."""
+    import timeit
+
+    from diviseme.database import default_database
+    from diviseme.methods import diviseme
+    from diviseme.phonemes import PAUSE
+    from diviseme.utterance import Utterance
+    from diviseme.visemes import default_viseme_table
+
+    hour = synthetic_utterance(minutes)
+    phones, n = list(hour.phones), len(hour.phones)
+    offline = min(_timed(lambda: generate(hour, method="diviseme", fps=FPS)) for _ in range(3))
+    db, table = default_database(), default_viseme_table()
+    window = Utterance(tuple(phones[100:120]))
+    target = [p.symbol == PAUSE or table.is_target(p.symbol) for p in phones]
+    pass_s = min(timeit.repeat(lambda: diviseme.landmarks(window, db, table, None, FPS),
+                               number=200, repeat=3)) / 200
+    out = {"offline_us_per_phone": round(1e6 * offline / n, 2),
+           "landmark_pass_us": round(1e6 * pass_s, 1)}
+    print(f"floor: offline {1e6 * offline / n:.2f} us a phone; one di-viseme landmark pass "
+          f"over 20 phones {1e6 * pass_s:.0f} us")
+    for size in CHUNKS:
+        stream = Stream(_settings("diviseme", False))
+        gc.collect()
+        t0 = time.perf_counter()
+        for i in range(0, n, size):
+            stream._take_run(phones[i:i + size], hour.words)
+        intake = time.perf_counter() - t0
+        # a push makes a pass only when it brings a vowel or a pause (else no landmark
+        # can have become final)
+        pushes = sum(1 for i in range(0, n, size) if any(target[i:i + size]))
+        bound = (intake + pushes * pass_s) / offline
+        out[f"chunk_{size}"] = {"intake_us_per_phone": round(1e6 * intake / n, 2),
+                                "ratio_at_least": round(bound, 1)}
+        print(f"floor, chunks of {size:>4} phones: intake {1e6 * intake / n:.2f} us a phone, "
+              f"+ {pushes} landmark passes: at least x{bound:.1f} the offline generator")
+    return out
+
+
 def main() -> dict:
-    return {"cost": cost(), "latency": latency()}
+    return {"cost": cost(), "floor": floor(), "latency": latency()}
 
 
 if __name__ == "__main__":
