@@ -241,3 +241,61 @@ def _rest_rotations(shot: Path) -> dict[str, list[float]]:
     _, rotations, _ = UsdSkel.DecomposeTransforms(skel.GetRestTransformsAttr().Get())
     return {str(n).split("/")[-1]: [*r.GetImaginary(), r.GetReal()]
             for n, r in zip(skel.GetJointsAttr().Get(), rotations)}
+
+
+def test_when_the_shot_is_of_an_arkit_named_head_then_live_mode_poses_it_through_the_shots_mapping(
+        stream_server, tmp_path):
+    """ICT-FaceKit as Blender exports it names its shapes as ARKit does (jawOpen, jawOpen2 on
+    the teeth): the page applies the gains the shot was made with to the streamed AU weights."""
+    from conftest import SHARED_DATA
+
+    from diviseme.console import say
+    from diviseme.database import default_database
+    from diviseme.usd.binding import bind_head
+    from diviseme.usd.mapping import mappable_names
+
+    browser_command()
+    built_player()
+    ict = SHARED_DATA / "heads" / "ict-facekit" / "ict-arkit-parts.usdc"
+    if not ict.is_file():
+        pytest.skip(f"the ICT-FaceKit head is not at {ict}")
+    shot = tmp_path / "shot" / "shot.usda"
+    assert say.main(["Bob bought a big apple.", "--head", str(ict), "--mapping", "arkit",
+                     "-o", str(shot), "-q"]) == 0
+    site = tmp_path / "site"
+    assert web.main([str(shot), "-o", str(site), "-q"]) == 0
+    live_map = json.loads((site / "frames.json").read_text())["live"]
+    assert live_map["source"] == "mapping arkit" and "jawOpen" in live_map["targets"]
+    assert live_map["joints"] == {"root/neck": "neck", "root/neck/head": "head"}
+    plan = [{"do": "live", "url": stream_server, "text": "Bob bought a big apple, and Mary made a map.",
+             "timeout": 30000}]
+    with served(site) as url:
+        live = drive(url, plan, tmp_path)[0]
+    log = live["log"]
+    assert live["counts"]["ended"] == 1 and len(log) >= 3
+    # the shapes the page set are what the shot's writer makes of the same AU weights
+    _, shape_map = bind_head(str(shot), mappable_names(list(default_database().au_names)), [],
+                             "arkit")
+    for entry in log:
+        aus = np.array([[entry["weights"].get(au, 0.0) for au in shape_map.au_names]])
+        expected = shape_map.apply(aus)[0]
+        got = np.array([entry["shapes"].get(s, 0.0) for s in shape_map.shape_names])
+        assert np.abs(got - expected).max() < 2e-6, entry["frame"]
+        assert entry["error"] < 1e-6  # and the morph targets hold them
+    assert max(e["posed"] for e in log) > 0.2  # the ARKit-named head moved
+    # the streamed neck and head rotations land on ICT's bones of those names: the bone's
+    # rest rotation times the motion carried from the Z-up stage into glTF's Y-up space
+    skeleton = json.loads((site / "frames.json").read_text())["skeleton"]
+    ax, ay, az, aw = skeleton["axis"]
+    axis = Gf.Quatd(aw, ax, ay, az)
+    assert abs(aw) < 0.99  # ICT as Blender exports it is Z-up: the axis is not the identity
+    joints = live["lastLive"]["joints"]
+    assert set(joints) == {"root/neck", "root/neck/head"}
+    for name, q in joints.items():
+        key = live_map["joints"][name]
+        x, y, z, w = skeleton["rest_rotations"][key]
+        motion = axis * Gf.Quatd(q[3], q[0], q[1], q[2]) * axis.GetInverse()
+        expected = Gf.Quatd(w, x, y, z) * motion
+        want = [*expected.GetImaginary(), expected.GetReal()]
+        got = live["bones"][key]
+        assert min(np.abs(np.subtract(got, want)).max(), np.abs(np.add(got, want)).max()) < 1e-5, key

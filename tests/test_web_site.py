@@ -32,6 +32,54 @@ def site(shot, tmp_path_factory):
     return out
 
 
+def test_when_the_head_names_its_shapes_as_the_aus_then_live_mode_gets_gain_one_for_each(site):
+    live = json.loads((site / "frames.json").read_text())["live"]
+    assert live["source"] == "DivisemeActionUnitAPI" and live["joints"] == {}
+    assert live["targets"]["au09_jawOpenWide"] == [["au09_jawOpenWide", 1.0]]
+    assert all(pairs == [[shape, 1.0]] for shape, pairs in live["targets"].items())
+    assert len(live["targets"]) == 19  # the 13 AUs and the six living-head shapes
+
+
+def test_when_the_shots_mapping_is_not_beside_it_then_the_site_says_so_and_takes_mapping(
+        tmp_path, capsys):
+    import shutil
+
+    from conftest import SHARED_DATA
+
+    from diviseme.console import say
+    from diviseme.usd.mapping import MAPPINGS_DIR
+
+    ict = SHARED_DATA / "heads" / "ict-facekit" / "ict-arkit-parts.usdc"
+    if not ict.is_file():
+        pytest.skip(f"the ICT-FaceKit head is not at {ict}")
+    shot = tmp_path / "shot" / "shot.usda"
+    mapping = shot.parent / "studio.mapping.json"  # beside the shot, as the shot names it
+    shot.parent.mkdir()
+    shutil.copyfile(MAPPINGS_DIR / "arkit.json", mapping)
+    assert say.main(["Map it.", "--head", str(ict), "--mapping", str(mapping), "-o", str(shot),
+                     "-q", "--no-motion"]) == 0
+    site = tmp_path / "site"
+    assert web.main([str(shot), "-o", str(site)]) == 0
+    assert json.loads((site / "frames.json").read_text())["live"]["source"] == "mapping arkit"
+    moved = tmp_path / "elsewhere.json"
+    mapping.rename(moved)
+    capsys.readouterr()
+    assert web.main([str(shot), "-o", str(site)]) == 0
+    err = capsys.readouterr().err
+    assert "live mode drives shapes by AU name" in err and "'studio.mapping.json'" in err
+    assert "give --mapping FILE" in err
+    assert json.loads((site / "frames.json").read_text())["live"] is None
+    # given again, the mapping poses the head live
+    assert web.main([str(shot), "-o", str(site), "--mapping", str(moved), "-q"]) == 0
+    assert json.loads((site / "frames.json").read_text())["live"]["targets"]["jawOpen"]
+    # a --mapping that does not bind the head is an error, and the site is left as it was
+    before = (site / "frames.json").read_bytes()
+    assert web.main([str(shot), "-o", str(site), "--mapping", str(tmp_path / "none.json")]) != 0
+    err = capsys.readouterr().err
+    assert "mapping file not found" in err and "Traceback" not in err
+    assert (site / "frames.json").read_bytes() == before
+
+
 def test_when_a_shot_with_sound_is_written_then_the_site_holds_page_head_sound_and_frames(site):
     names = sorted(p.name for p in site.iterdir())
     assert names == ["assets", "audio.wav", "frames.json", "head.glb", "index.html"]

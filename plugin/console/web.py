@@ -29,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "empty, or an earlier review site, which is replaced)")
     p.add_argument("--prim-path", default=None, metavar="PATH",
                    help="the character to show when the shot has several")
+    p.add_argument("--mapping", default=None, metavar="NAME|FILE",
+                   help="the AU -> blendshape mapping live mode poses the head with (default: "
+                        "the shot's own, when it is bundled or beside the shot)")
     p.add_argument("--silent", action="store_true",
                    help="allow a shot without audio: the page plays on a clock")
     p.add_argument("--serve", action="store_true", help="then serve the site on localhost "
@@ -43,6 +46,7 @@ def body(args: argparse.Namespace) -> int:
     from ..web.site import write_site
 
     result = write_site(args.shot, args.output, character=args.prim_path, silent=args.silent,
+                        mapping=args.mapping,
                         log=lambda m: info(args, f"diviseme web: {m}"))
     info(args, f"diviseme web: wrote {result.folder}: {result.frames} frames, head.glb "
                f"{result.glb_bytes / 1e6:.2f} MB{', audio.wav' if result.audio else ', no audio'}")

@@ -40,8 +40,10 @@ def audio_offset(stage: Usd.Stage, audio_path: str | None, start_frame: int) -> 
 
 
 def review_frames(tracks: Tracks, shot: str, glb: str, audio: dict | None,
-                  meshes: dict[str, list[str]], skeleton: dict | None = None) -> dict:
-    """The JSON the page reads: ``frames`` rows hold ``weights`` in the order of ``channels``."""
+                  meshes: dict[str, list[str]], skeleton: dict | None = None,
+                  live: dict | None = None) -> dict:
+    """The JSON the page reads: ``frames`` rows hold ``weights`` in the order of ``channels``;
+    ``live`` (web/live_map.py) poses the head from streamed AU weights."""
     weights = np.round(np.asarray(tracks.weights, dtype=np.float64), 7)
     times = np.asarray(tracks.times, dtype=np.float64)
     rows = [{"frame": int(f), "time": round(float(t), 9), "phoneme": phone,
@@ -60,6 +62,7 @@ def review_frames(tracks: Tracks, shot: str, glb: str, audio: dict | None,
         "audio": audio,
         "meshes": meshes,
         "skeleton": skeleton or {},
+        "live": live,
         "phones": [{"phone": p.symbol, "start": p.start, "end": p.end}
                    for p in (utterance.phones if utterance else ())],
         "frames": rows,

@@ -19,6 +19,7 @@ from ..usd.schema import read_speech
 from ..usd.shot_tracks import speaking_prims, tracks_from_shot
 from ..usd.validate.gate import refuse_unusable
 from .gltf_head import head_gltf
+from .live_map import live_map
 from .player import player_folder
 from .review_frames import FRAMES_SCHEMA, audio_offset, review_frames
 
@@ -58,8 +59,10 @@ def _check_target(out: Path) -> None:
 
 
 def write_site(shot: str | os.PathLike, out: str | os.PathLike, *, character: str | None = None,
-               silent: bool = False, log: Callable[[str], None] = lambda _m: None) -> SiteResult:
-    """Write the review site of ``shot`` to the folder ``out`` (replacing an earlier one)."""
+               silent: bool = False, log: Callable[[str], None] = lambda _m: None,
+               mapping: str | None = None) -> SiteResult:
+    """Write the review site of ``shot`` to the folder ``out`` (replacing an earlier one);
+    ``mapping`` is what live mode poses the head with (default: the shot's own)."""
     shot, out = Path(shot), Path(out)
     _check_target(out)
     stage = open_stage(shot)
@@ -86,7 +89,8 @@ def write_site(shot: str | os.PathLike, out: str | os.PathLike, *, character: st
     if sound is not None:
         offset = audio_offset(stage, read_speech(anim).audio, tracks.start_frame)
         audio = {"file": AUDIO, "offset": offset, "seconds": sound.duration, "source": str(audio_file)}
-    data = review_frames(tracks, _shot_name(shot), GLB, audio, head.meshes, head.skeleton)
+    live, live_note = live_map(stage, shot, character, mapping)
+    data = review_frames(tracks, _shot_name(shot), GLB, audio, head.meshes, head.skeleton, live)
 
     parent = out.parent if str(out.parent) else Path(".")
     made = make_folders(parent)
@@ -109,9 +113,10 @@ def write_site(shot: str | os.PathLike, out: str | os.PathLike, *, character: st
         if isinstance(exc, OSError):
             raise SystemFailure.from_os_error(exc, str(out)) from None
         raise
-    for note in head.notes:
+    notes = tuple(head.notes) + ((live_note,) if live_note else ())
+    for note in notes:
         log(note)
-    return SiteResult(out, len(frames), len(head.glb), sound is not None, tuple(head.notes))
+    return SiteResult(out, len(frames), len(head.glb), sound is not None, notes)
 
 
 def _shot_name(shot: Path) -> str:

@@ -140,12 +140,26 @@ function influences() {
   return out;
 }
 
-// Live weights by AU name onto the morph targets of that name (heads whose shapes are the
-// AUs: the sample head, or any head after `diviseme head bake`).
-function setWeights(weights) {
+// A live frame's AU weights as the head's shape weights: through the gains the shot was made
+// with (frames.json "live": an ARKit-named head, a mapping, DivisemeActionUnitAPI), each
+// shape the sum of AU x gain clipped to [0, 1] as the shot's writer does; without them, the
+// morph targets named as the AUs.
+function shapeWeights(weights) {
+  const targets = state.shot.live && state.shot.live.targets;
+  if (!targets) return weights;
+  const out = {};
+  for (const [shape, pairs] of Object.entries(targets)) {
+    let sum = 0;
+    for (const [au, gain] of pairs) sum += (weights[au] ?? 0) * gain;
+    out[shape] = Math.min(1, Math.max(0, sum));
+  }
+  return out;
+}
+
+function setWeights(shapes) {
   for (const { object } of state.meshes) {
     for (const [target, k] of Object.entries(object.morphTargetDictionary)) {
-      object.morphTargetInfluences[k] = weights[target] ?? 0;
+      object.morphTargetInfluences[k] = shapes[target] ?? 0;
     }
   }
   render();
@@ -158,8 +172,9 @@ function setJoints(joints) {
   if (!joints || !skeleton.rest_rotations) return;
   const axis = new THREE.Quaternion(...skeleton.axis);
   const back = axis.clone().invert();
+  const renamed = (state.shot.live && state.shot.live.joints) || {};
   for (const [name, q] of Object.entries(joints)) {
-    const key = name.split("/").pop();
+    const key = renamed[name] || name.split("/").pop();
     const bone = state.bones[key];
     const rest = skeleton.rest_rotations[key];
     if (!bone || !rest) continue;
@@ -236,15 +251,19 @@ function wire() {
         state.liveFrames += 1;
         state.lastLive = message;
         setJoints(message.joints);
-        setWeights(message.weights);
+        const shapes = shapeWeights(message.weights);
+        setWeights(shapes);
         // what the head shows against what the frame says, per shown frame (read by the tests)
         let error = 0;
+        let posed = 0;
         for (const [mesh, byName] of Object.entries(influences())) {
           for (const [target, value] of Object.entries(byName)) {
-            if (target in message.weights) error = Math.max(error, Math.abs(value - message.weights[target]));
+            if (target in shapes) error = Math.max(error, Math.abs(value - shapes[target]));
+            posed = Math.max(posed, value);
           }
         }
-        state.liveLog.push({ frame: message.frame, peak: Math.max(0, ...Object.values(message.weights)), error });
+        state.liveLog.push({ frame: message.frame, peak: Math.max(0, ...Object.values(message.weights)),
+                             posed, error, shapes, weights: message.weights });
         $("frame").textContent = String(message.frame);
         $("phoneme").textContent = message.phoneme || "(pause)";
         $("time").textContent = `${Number(message.time).toFixed(3)} s`;
