@@ -181,3 +181,52 @@ def test_when_the_khronos_validator_reads_the_glb_then_it_finds_nothing_to_repor
     assert report["numErrors"] == 0, errors[:5]
     assert report["numWarnings"] == 0 and report["numInfos"] == 0, report["messages"][:5]
     assert done.returncode == 0
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _degrees(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.sum(_unit(a) * _unit(b), axis=1), -1.0, 1.0)))
+
+
+def test_when_a_shape_turns_the_surface_then_its_normal_target_turns_the_normals_with_it(exported):
+    from diviseme.measure.skinning import smooth_normals
+
+    stage, anim, _, head, glb = exported
+    checked = 0
+    for prim, binding, _ in _usd_meshes(stage, anim):
+        tokens = list(binding.GetBlendShapesAttr().Get() or [])
+        if not tokens:
+            continue
+        mesh = glb.mesh_of(prim.GetName())
+        first = mesh["primitives"][0]
+        attrs = first["attributes"]
+        source = glb.accessor(attrs["_USD_POINT"]).astype(np.int64)
+        rest, base = glb.accessor(attrs["POSITION"]), glb.accessor(attrs["NORMAL"])
+        triangles = source[np.concatenate([glb.accessor(p["indices"]) for p in mesh["primitives"]])
+                           .astype(np.int64).reshape(-1, 3)]
+        points = np.zeros((int(source.max()) + 1, 3))
+        points[source] = rest
+        surface_rest = smooth_normals(points, triangles)[source]
+        for k, target in enumerate(first["targets"]):
+            moved = glb.accessor(target["POSITION"])
+            if np.abs(moved).max() < 1e-3:  # shapes that move less than a millimetre
+                continue
+            points[source] = rest + moved
+            surface = smooth_normals(points, triangles)[source]
+            turned = _degrees(surface_rest, surface) > 10.0
+            if turned.sum() < 20:
+                continue
+            assert "NORMAL" in target, tokens[k]
+            shown = base + glb.accessor(target["NORMAL"])
+            # the page's normal follows the posed surface as well as the rest normal follows
+            # the rest surface; without the target it would keep the rest direction
+            error = _degrees(shown, surface)[turned]
+            at_rest = _degrees(base, surface_rest)[turned]
+            stale = _degrees(base, surface)[turned]
+            assert np.median(error) <= np.median(at_rest) + 2.0, tokens[k]
+            assert np.median(error) < 0.5 * np.median(stale), tokens[k]
+            checked += 1
+    assert checked >= 3

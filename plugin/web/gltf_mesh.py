@@ -168,6 +168,31 @@ def _primary_offsets(deformer: MeshDeformer, n_points: int) -> list[np.ndarray]:
     return out
 
 
+#: the least normal change stored (about 0.3 degrees); smaller turns are left out, as no
+#: viewer can see them and they would double the file
+NORMAL_TURN = 5e-3
+
+
+class _NormalDeltas:
+    """A shape's NORMAL morph target: how the area-weighted normals of the mesh turn when the
+    shape is on at weight 1, added to the vertex's rest normal (the viewer renormalises),
+    so the lips and jaw shade as they move rather than as they rest."""
+
+    def __init__(self, geometry: MeshGeometry, n_points: int):
+        self.source = geometry.source
+        self.rest = np.zeros((n_points, 3))
+        self.rest[geometry.source] = geometry.points
+        self.triangles = geometry.source[np.concatenate([t for _, t in geometry.groups])]
+        self.rest_normals = smooth_normals(self.rest, self.triangles)
+
+    def of(self, offsets: np.ndarray) -> np.ndarray:
+        """(V, 3) normal deltas a vertex for USD-point ``offsets`` in glTF space."""
+        if not np.any(offsets):
+            return np.zeros((len(self.source), 3))
+        turned = smooth_normals(self.rest + offsets, self.triangles) - self.rest_normals
+        return turned[self.source]
+
+
 def add_mesh(doc: GltfDocument, geometry: MeshGeometry, deformer: MeshDeformer | None,
              to_gltf: np.ndarray, material_index, n_points: int) -> tuple[int, list[str]]:
     """Add the mesh (and its morph targets) to ``doc``; its index and its target names."""
@@ -188,10 +213,16 @@ def add_mesh(doc: GltfDocument, geometry: MeshGeometry, deformer: MeshDeformer |
     targets, names = [], []
     if deformer is not None and deformer.shapes is not None:
         linear = to_gltf[:3, :3]
+        normals = _NormalDeltas(geometry, n_points)
         for name, offsets in zip(deformer.shapes.names, _primary_offsets(deformer, n_points)):
             deltas = offsets[geometry.source] @ linear.T
             moved = np.flatnonzero(np.any(deltas != 0.0, axis=1))
-            targets.append({"POSITION": doc.sparse_accessor(len(geometry.source), moved, deltas[moved])})
+            target = {"POSITION": doc.sparse_accessor(len(geometry.source), moved, deltas[moved])}
+            turn = normals.of(offsets @ linear.T)
+            turned = np.flatnonzero(np.linalg.norm(turn, axis=1) > NORMAL_TURN)
+            if len(turned):
+                target["NORMAL"] = doc.sparse_accessor(len(geometry.source), turned, turn[turned])
+            targets.append(target)
             names.append(name)
     primitives = []
     for index, (_, triangles) in zip(materials, geometry.groups):
