@@ -2,8 +2,8 @@
 frames come.
 
 1. Cost: the hour of synthetic speech of bench_generator (about 45,000 phonemes, 24 fps),
-   mouth only, pushed in chunks of 1, 12 (about a second), 125 (ten seconds) and 1250 phones,
-   against ``generate`` on the whole hour; the ratio is stream time / offline time (target:
+   mouth only, pushed in chunks of 1, 12 (about a second), 125 (ten seconds), 500 and 1250
+   phones, against ``generate`` on the whole hour; the ratio is stream time / offline time (target:
    at most 2). The frames are checked equal to the offline ones.
 2. Latency, on the 26.7 s MFA corpus alignment in the shared data (living head on), pushed
    phone by phone. A frame is given in the push whose phones satisfy its look-ahead, so the
@@ -33,7 +33,7 @@ from diviseme.pipeline.settings import LivingHead, ShotSettings, Source  # noqa:
 from diviseme.pipeline.shot import make_tracks  # noqa: E402
 from diviseme.stream import Stream  # noqa: E402
 
-CHUNKS = (1, 12, 125, 1250)
+CHUNKS = (1, 12, 125, 500, 1250)
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "data" / "alignments" / "mfa" / \
     "acoustic_corpus.TextGrid"
 
