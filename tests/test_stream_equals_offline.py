@@ -16,6 +16,7 @@ from diviseme.pipeline.settings import LivingHead, ShotSettings, Source
 from diviseme.pipeline.shot import make_tracks
 from diviseme.readers import read_utterance
 from diviseme.stream import Stream, offline_frames
+from diviseme.stream.lipsync import KEEP_BEHIND
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO.parent / "shared" / "data" / "alignments"
@@ -53,9 +54,9 @@ def _offline(path: Path, settings: ShotSettings):
     return offline_frames(make_tracks(settings, _utterance(path)))
 
 
-def _streamed(path: Path, settings: ShotSettings, sizes: list[int]):
+def _streamed(path: Path, settings: ShotSettings, sizes: list[int], **options):
     u = _utterance(path)
-    stream = Stream(settings)
+    stream = Stream(settings, **options)
     phones = list(u.phones)
     out, before_end, i, k = [], 0, 0, 0
     while i < len(phones):
@@ -90,6 +91,41 @@ def test_when_phones_arrive_in_any_chunks_then_the_frames_equal_the_offline_trac
     config = _settings(method, living, reduction, seed, fps)
     streamed, _, _ = _streamed(line, config, sizes)
     _assert_same(streamed, _offline(line, config))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(line=st.sampled_from(LINES[:4]), method=st.sampled_from(["diviseme", "cohen-massaro"]),
+       living=st.booleans(), reduction=st.booleans(), seed=st.integers(0, 50),
+       fps=st.sampled_from(FPS), sizes=st.lists(st.integers(1, 12), min_size=1, max_size=8),
+       keep=st.integers(1, 6))
+def test_when_the_stream_drops_the_phones_behind_it_then_the_frames_still_equal_offline(
+        line, method, living, reduction, seed, fps, sizes, keep):
+    config = _settings(method, living, reduction, seed, fps)
+    streamed, _, stream = _streamed(line, config, sizes, keep_behind=keep)
+    _assert_same(streamed, _offline(line, config))
+    total = len(_utterance(line).phones)
+    assert stream.forgotten + len(stream.phones) == total
+    if total > 100:  # a line of several seconds drops its front as it goes
+        assert stream.forgotten > 0
+
+
+def test_when_an_hour_streams_then_the_stream_holds_a_few_thousand_phones():
+    import sys
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from bench_generator import synthetic_utterance
+
+    hour = synthetic_utterance(60)
+    stream = Stream(_settings(living=True))
+    phones, held, words = list(hour.phones), 0, 0
+    for i in range(0, len(phones), 50):
+        stream.push_utterance_phones(phones[i:i + 50], hour.words)
+        held, words = max(held, len(stream.phones)), max(words, len(stream.words))
+    last = stream.end()
+    assert len(phones) > 40_000 and stream.forgotten > len(phones) - 4096 - 200
+    # at most KEEP_BEHIND behind, and the chunk and the look-ahead in front
+    assert held < KEEP_BEHIND + 200 and words <= held
+    assert last.frames[-1] == 1000 + int(np.ceil(phones[-1].end * 24 - 1e-9)) + 1
 
 
 @pytest.mark.parametrize("method", ["diviseme", "cohen-massaro"])

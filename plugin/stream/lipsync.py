@@ -21,7 +21,12 @@ from ..tracks import frame_times
 from ..utterance import Phone, PhoneChecker, Utterance
 from .frames import FrameRun
 
-__all__ = ["Latency", "Stream"]
+__all__ = ["KEEP_BEHIND", "Latency", "Stream"]
+
+#: phones behind everything a stream may still read (its next frame's phone, its window, the
+#: word whose stress is being read) that gather before they are dropped: a stream holds the
+#: phones ahead of its last frame and at most this many behind, however long the line
+KEEP_BEHIND = 4096
 
 
 def _is_vowel(symbol: str) -> bool:
@@ -51,7 +56,7 @@ class Stream:
     became final, ``end`` the rest of the line."""
 
     def __init__(self, settings=None, *, living_head: bool = True, database=None,
-                 unknown: str | None = None):
+                 unknown: str | None = None, keep_behind: int = KEEP_BEHIND):
         from ..pipeline.settings import ShotSettings, Source
         from ..pipeline.shot import living_head_options
         from ..visemes import default_viseme_table
@@ -112,12 +117,17 @@ class Stream:
         self._next = 0  # index of the next frame to give
         self._ahead = 0.0
         self.ended = False
+        self.keep_behind = max(int(keep_behind), 1)
+        self.forgotten = 0  # phones dropped from the front (see KEEP_BEHIND)
+        self._spoke = False  # a dropped phone was speech
         self.step = self.fps.denominator / self.fps.numerator
 
     # -- input ------------------------------------------------------------------------
 
     @property
     def phones(self) -> list[Phone]:
+        """The phones held: the line's from ``forgotten`` on (the whole line until
+        KEEP_BEHIND phones lie behind every frame still to come)."""
         return self.checker.phones
 
     def pending(self) -> int:
@@ -163,7 +173,7 @@ class Stream:
         """The end of the line: every frame still to come."""
         if self.ended:
             return self._empty()
-        if not self.phones or all(p.symbol == PAUSE for p in self.phones):
+        if not self._spoke and (not self.phones or all(p.symbol == PAUSE for p in self.phones)):
             raise InputError("the utterance holds only silence: no phonemes to animate")
         self.ended = True
         return self.advance()
@@ -327,7 +337,44 @@ class Stream:
         out = FrameRun(self.start_frame + self._next, times, weights, self.au_names, index,
                        phones, rotations, self.joint_names)
         self._next = last
+        if not self.ended:
+            self._forget()
         return out
+
+    def _forget(self) -> None:
+        """Drop the phones nothing still to come can read, once ``keep_behind`` of them have
+        gathered (the runs given keep the list they were made with)."""
+        phones = self.phones
+        k = max(bisect.bisect_right(self._starts, self._next * self.step) - 1, 0)
+        if k < self.keep_behind:
+            return
+        k = min(k, self.mouth.first_needed(phones, self._next * self.step))
+        if self.reduction is not None:  # the word whose stress is read next is read whole
+            lo = min(self._stressed, len(phones) - 1)
+            while lo > 0 and phones[lo].word is not None and phones[lo - 1].word == phones[lo].word:
+                lo -= 1
+            k = min(k, lo)
+        if self.living is not None:
+            k = min(k, self.living.fed)
+        if k < self.keep_behind:
+            return
+        self._spoke = self._spoke or any(p.symbol != PAUSE for p in phones[:k])
+        kept = phones[k:]
+        first_word = next((p.word for p in kept if p.word is not None), None)
+        m = len(self.words) - 1 if first_word is None else first_word
+        m = max(min(m, len(self.words) - 1), 0)
+        if m:
+            kept = [p if p.word is None else Phone(p.symbol, p.start, p.end, p.stress,
+                                                   p.word - m, p.label, p.where) for p in kept]
+            self.words = self.words[m:]
+        self.checker.phones = kept
+        self._starts = self._starts[k:]
+        self._scales = self._scales[k:]
+        self._stressed -= k
+        self.mouth.forget(k)
+        if self.living is not None:
+            self.living.forget(k)
+        self.forgotten += k
 
     def _empty(self) -> FrameRun:
         return FrameRun(self.start_frame + self._next, np.zeros(0),

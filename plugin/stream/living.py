@@ -92,6 +92,15 @@ class LivingHead:
             limit = min(limit, self.clock.advance(known, lasts))
         return limit
 
+    @property
+    def fed(self) -> int:
+        """The phones taken so far (those before it are not read again)."""
+        return self._fed
+
+    def forget(self, k: int) -> None:
+        """The first ``k`` phones are dropped (at most those taken)."""
+        self._fed -= k
+
     def frames(self, times: np.ndarray, speech: np.ndarray):
         """(weights float32 with the non-speech AUs after the speech ones, joint rotations
         (frames, joints, 4) or None) at ``times``, which follow the last run's."""

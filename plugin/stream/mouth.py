@@ -120,6 +120,16 @@ class DivisemeMouth:
                 hi = mid
         return targets[lo - 1] if lo > 0 else 0
 
+    def first_needed(self, phones, time: float) -> int:
+        """The first phone a window may still start at (windows only move on)."""
+        return self._window_start(phones)
+
+    def forget(self, k: int) -> None:
+        """The first ``k`` phones are dropped: indices move down by ``k``."""
+        self._targets = [t - k for t in self._targets if t >= k]
+        self._seen = max(self._seen - k, 0)
+        self.marks[4] = self.marks[4] - k
+
     def weights(self, times: np.ndarray) -> np.ndarray:
         """The AU weights at ``times`` (every one before the last final landmark)."""
         marks = LandmarkSet(*self.marks, self.db.au_names)
@@ -159,6 +169,16 @@ class DominanceMouth:
         last = phones[-1]
         known = last.start if last.symbol == PAUSE else last.end
         return known - self.ahead
+
+    def first_needed(self, phones, time: float) -> int:
+        """The first phone the window of a frame at ``time`` or later may start at."""
+        starts = self._starts
+        starts.extend(p.start for p in phones[len(starts):])
+        before = time - self.behind - LEFT_MARGIN * self.step
+        return max(bisect.bisect_right(starts, before) - 1, 0)
+
+    def forget(self, k: int) -> None:
+        del self._starts[:k]
 
     def weights_for(self, phones, times: np.ndarray) -> np.ndarray:
         from ..methods import cohen_massaro

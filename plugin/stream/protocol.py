@@ -20,9 +20,9 @@ from ..utterance import GAP_TOLERANCE
 SCHEMA = "diviseme.StreamProtocol"
 PROTOCOL = f"{SCHEMA}.1"
 CLIENT_TYPES = ("text", "phonemes", "end", "reset")
-#: phones that may wait for their frames, and phones in one utterance (memory bounds)
+#: phones that may wait for their frames (a memory bound: behind its last frame a stream
+#: holds at most lipsync.KEEP_BEHIND phones, however long the utterance)
 MAX_PENDING_PHONES = 512
-MAX_UTTERANCE_PHONES = 200_000
 #: seconds of audio in one audio message
 AUDIO_CHUNK_S = 0.1
 
@@ -134,14 +134,14 @@ class Session:
     """
 
     def __init__(self, settings=None, *, living_head: bool = True,
-                 max_pending: int = MAX_PENDING_PHONES, max_phones: int = MAX_UTTERANCE_PHONES,
+                 max_pending: int = MAX_PENDING_PHONES,
                  max_ahead_s: float | None = None, clock=time.monotonic):
         from .lipsync import Stream
 
         self._make = lambda: Stream(settings, living_head=living_head)
         self.stream = self._make()
         self.settings = self.stream.settings
-        self.max_pending, self.max_phones = max_pending, max_phones
+        self.max_pending = max_pending
         self.max_ahead_s, self.clock = max_ahead_s, clock
         self._t0 = None
         self._sent = 0
@@ -230,10 +230,6 @@ class Session:
     def _problem(self, item: dict, field: str) -> dict | None:
         """An error message for a phone that breaks the order or the limits, else None."""
         stream = self.stream
-        if len(stream.phones) >= self.max_phones:
-            return {"type": "error", "field": field,
-                    "message": f"the utterance has {self.max_phones} phones, the most one may "
-                               "hold: send end and start the next"}
         previous = stream.checker.previous_end
         if item["start"] < previous - GAP_TOLERANCE:
             return {"type": "error", "field": f"{field}.start",
