@@ -91,12 +91,12 @@ def _body(args) -> int:
 
 
 def _stream(args) -> int:
-    """The line as protocol messages on stdout, flushed one by one."""
-    import json
+    """The line as protocol messages on stdout, each written and flushed as eSpeak NG's
+    synthesis makes it."""
     import time
 
     from ..pipeline import Source
-    from ..speech.synthesis import speak
+    from ..speech.synthesis import LiveSpeech
     from ..stream.protocol import Session
 
     if args.output or args.add_to:
@@ -105,17 +105,32 @@ def _stream(args) -> int:
     settings = settings_from_args(args, Source("text", None, text, unknown=args.unknown,
                                                voice=args.voice, rate=args.rate))
     session = Session(settings)
-    speech = speak(text, voice=args.voice, rate=args.rate, unknown=args.unknown,
-                   source=where if args.text_file else "text argument")
-    started = time.monotonic()
-    for message in [session.ready(), *session.speak(speech)][:-1]:  # no ready after the end
-        if args.realtime and message["type"] == "audio":
-            wait = started + message["start"] - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
-        sys.stdout.write(json.dumps(message, separators=(",", ":")) + "\n")
-        sys.stdout.flush()
+    live = LiveSpeech(text, voice=args.voice, rate=args.rate, unknown=args.unknown,
+                      source=where if args.text_file else "text argument")
+    messages = session.speak_live(live)
+    started = None
+    try:
+        for message in messages:
+            if started is None:  # ready once the line is known to speak (errors come first)
+                started = time.monotonic()
+                _write(session.ready())
+            if args.realtime and message["type"] == "audio":
+                wait = started + message["start"] - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+            _write(message)
+            if message["type"] == "end":
+                break  # no ready after the end
+    finally:
+        messages.close()
     return 0
+
+
+def _write(message: dict) -> None:
+    import json
+
+    sys.stdout.write(json.dumps(message, separators=(",", ":")) + "\n")
+    sys.stdout.flush()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,8 +2,8 @@
 
 Reads one client message a line (data/stream-protocol.schema.json, diviseme.StreamProtocol.1:
 phonemes, text, end, reset) and writes the server's messages a line each (ready, frame,
-audio, error, end), flushing as every frame becomes final, so it can sit in a pipe behind
-a speech engine. The frames are those `diviseme generate` writes for the same utterance,
+audio, error, end), flushing as every frame becomes final (for a text line, as eSpeak NG's
+synthesis makes each audio chunk), so it can sit in a pipe behind a speech engine. The frames are those `diviseme generate` writes for the same utterance,
 bit for bit. A message that cannot be used gets an error line naming its field and the
 stream goes on; at the end of the input an open utterance is ended. See docs/real-time.md.
 """
@@ -47,18 +47,23 @@ def _body(args) -> int:
     session = Session(settings)
     out = sys.stdout
 
-    def send(messages) -> None:
+    def send(messages, each: bool = False) -> None:
         for m in messages:
             if args.frames_only and m["type"] == "audio":
                 continue
             out.write(json.dumps(m, separators=(",", ":")) + "\n")
+            if each:
+                out.flush()
         out.flush()
 
     send([session.ready()])
     for line in sys.stdin:
         if not line.strip():
             continue
-        send(session.handle(line))
+        if '"text"' in line:  # a line to speak: each message as eSpeak NG's synthesis makes it
+            send(session.answers(line), each=True)
+        else:
+            send(session.handle(line))
     if session.open:
         send(session.handle({"type": "end"}))
     return 0

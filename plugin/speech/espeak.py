@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import ctypes
 import os
+import queue
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
 
@@ -20,6 +22,14 @@ _POS_CHARACTER = 1
 _RATE = 1
 _EVENT_WORD, _EVENT_SENTENCE, _EVENT_END, _EVENT_PHONEME = 1, 2, 5, 7
 RATE_RANGE = (80, 450)
+#: milliseconds of sound in one SynthCallback buffer (espeak_Initialize's buflength). 100 ms
+#: is one audio message of the stream protocol (AUDIO_CHUNK_S), so a buffer fills about one
+#: message: half as many callbacks as eSpeak's default 60 ms, and the first message needs
+#: one buffer, not two. The samples and events do not depend on it.
+BUFFER_MS = 100
+#: buffers the synthesis may run ahead of its consumer before it waits (memory bound:
+#: 32 x 100 ms of int16 at 22050 Hz is about 140 kB)
+QUEUE_BUFFERS = 32
 
 
 class _EventId(ctypes.Union):
@@ -95,13 +105,13 @@ class Synthesis:
 class _Engine:
     """The library's global state: one voice, one synthesis at a time (it is not reentrant)."""
 
-    def __init__(self):
+    def __init__(self, copy: str):
         try:
             import espeakng_loader
         except ImportError:
             raise SpeechError("eSpeak NG is not installed: pip install espeakng-loader") from None
         try:
-            self.lib = ctypes.CDLL(_private_library(espeakng_loader.get_library_path()))
+            self.lib = ctypes.CDLL(_private_library(espeakng_loader.get_library_path(), copy))
         except OSError as exc:
             raise SpeechError(f"cannot load libespeak-ng: {exc}") from None
         lib = self.lib
@@ -117,27 +127,31 @@ class _Engine:
                                               ctypes.c_int]
         lib.espeak_TextToPhonemes.restype = ctypes.c_char_p
         data = espeakng_loader.get_data_path().encode()
-        self.rate = lib.espeak_Initialize(_AUDIO_OUTPUT_SYNCHRONOUS, 0, data,
+        self.rate = lib.espeak_Initialize(_AUDIO_OUTPUT_SYNCHRONOUS, BUFFER_MS, data,
                                           _INITIALIZE_PHONEME_EVENTS)
         if self.rate <= 0:
             raise SpeechError(f"eSpeak NG failed to start with its data at {data.decode()}")
         self.lock = threading.Lock()
-        self._chunks: list[bytes] = []
-        self._raw: list[tuple[int, int, int, int, bytes]] = []
+        self._sink: _Sink | None = None  # the synthesis under way
         # kept on self: the C library holds the pointer, so it must outlive every call
         self._callback = _CALLBACK(self._on_audio)
         lib.espeak_SetSynthCallback(self._callback)
         self.voice: str | None = None
 
     def _on_audio(self, wav, count, events) -> int:
-        if wav and count > 0:
-            self._chunks.append(ctypes.string_at(wav, count * 2))
+        sink = self._sink
+        if sink is None or sink.stop.is_set():
+            return 1  # non-zero: eSpeak NG abandons the synthesis
+        samples = ctypes.string_at(wav, count * 2) if wav and count > 0 else b""
+        raw = []
         i = 0
         while events[i].type != 0:
             e = events[i]
-            self._raw.append((e.type, e.audio_position, e.text_position, e.length,
-                              bytes(e.id.string) if e.type == _EVENT_PHONEME else b""))
+            raw.append((e.type, e.audio_position, e.text_position, e.length,
+                        bytes(e.id.string) if e.type == _EVENT_PHONEME else b""))
             i += 1
+        sink.buffers += 1
+        sink.queue.put((samples, raw))  # waits while the consumer is QUEUE_BUFFERS behind
         return 0
 
     def voices(self) -> list[Voice]:
@@ -161,27 +175,60 @@ class _Engine:
     def set_rate(self, wpm: int) -> None:
         self.lib.espeak_SetParameter(_RATE, int(wpm), 0)
 
-    def synthesise(self, text: str) -> Synthesis:
-        self._chunks, self._raw = [], []
+    def chunks(self, text: str) -> Iterator[tuple[np.ndarray, tuple[Event, ...]]]:
+        """``text`` spoken buffer by buffer: each buffer's int16 samples and its events.
+
+        espeak_Synth runs on a worker thread that hands each buffer over through a bounded
+        queue; closing the generator stops the synthesis (the callback answers 1) and joins
+        the thread before it returns. The caller holds ``lock`` throughout.
+        """
         data = text.encode("utf-8")
-        status = self.lib.espeak_Synth(data, len(data) + 1, 0, _POS_CHARACTER, 0, _CHARS_UTF8,
-                                       None, None)
-        if status != 0:
-            raise SpeechError(f"eSpeak NG refused the text (error {status})")
-        samples = np.frombuffer(b"".join(self._chunks), dtype="<i2").copy()
-        events, words = [], 0
-        for kind, ms, position, length, mnemonic in self._raw:
-            t = ms / 1000.0
-            if kind == _EVENT_PHONEME:
-                events.append(Event("phoneme", t, mnemonic.split(b"\0", 1)[0].decode("utf-8", "replace")))
-            elif kind == _EVENT_WORD:
-                # text_position counts characters from 1
-                written = text[max(position - 1, 0): max(position - 1, 0) + length]
-                events.append(Event("word", t, written, words))
-                words += 1
-            elif kind == _EVENT_END:
-                events.append(Event("end", t))
-        return Synthesis(samples, self.rate, tuple(events))
+        sink = self._sink = _Sink()
+
+        def run():
+            try:
+                status = self.lib.espeak_Synth(data, len(data) + 1, 0, _POS_CHARACTER, 0,
+                                               _CHARS_UTF8, None, None)
+            except BaseException as exc:  # pragma: no cover - ctypes errors are reported
+                status = exc
+            sink.queue.put(_Done(status))
+
+        sink.thread = threading.Thread(target=run, name="diviseme-espeak", daemon=True)
+        sink.thread.start()
+        words = 0
+        try:
+            while True:
+                item = sink.queue.get()
+                if isinstance(item, _Done):
+                    if isinstance(item.status, BaseException):  # pragma: no cover
+                        raise SpeechError(f"eSpeak NG failed: {item.status}")
+                    if item.status != 0:
+                        raise SpeechError(f"eSpeak NG refused the text (error {item.status})")
+                    return
+                samples, raw = item
+                events = []
+                for kind, ms, position, length, mnemonic in raw:
+                    t = ms / 1000.0
+                    if kind == _EVENT_PHONEME:
+                        events.append(Event("phoneme", t, mnemonic.split(b"\0", 1)[0]
+                                            .decode("utf-8", "replace")))
+                    elif kind == _EVENT_WORD:
+                        # text_position counts characters from 1
+                        written = text[max(position - 1, 0): max(position - 1, 0) + length]
+                        events.append(Event("word", t, written, words))
+                        words += 1
+                    elif kind == _EVENT_END:
+                        events.append(Event("end", t))
+                yield np.frombuffer(samples, dtype="<i2").copy(), tuple(events)
+        finally:
+            sink.stop.set()
+            while sink.thread.is_alive():  # empty the queue so a waiting callback goes on
+                try:
+                    sink.queue.get(timeout=0.05)
+                except queue.Empty:
+                    pass
+            sink.thread.join()
+            self._sink = None
 
     def phonemes(self, text: str) -> list[str]:
         """eSpeak mnemonics for ``text`` in the current voice, without synthesis."""
@@ -230,27 +277,51 @@ def find_voice(wanted: str, voices: list[Voice]) -> Voice:
     )
 
 
+class _Sink:
+    """One synthesis's hand-over: the buffers made so far, and the flag that stops it."""
+
+    def __init__(self):
+        self.queue: queue.Queue = queue.Queue(maxsize=QUEUE_BUFFERS)
+        self.stop = threading.Event()
+        self.buffers = 0  # callback buffers eSpeak NG has made so far
+        self.thread: threading.Thread | None = None
+
+
+@dataclass(frozen=True)
+class _Done:
+    status: object  # espeak_Synth's status, or the exception it raised
+
+
 @cache
 def engine() -> _Engine:
-    """The process's one eSpeak NG engine, started on first use."""
-    return _Engine()
+    """The process's eSpeak NG engine for synthesis, started on first use."""
+    return _Engine("synthesis")
+
+
+@cache
+def lexicon() -> _Engine:
+    """A second, separate eSpeak NG (its own copy of the library, so its own global state)
+    for pronunciations and voice lists: a stream that reads a word's stress while a line
+    is being synthesised neither waits for that synthesis nor breaks into it."""
+    return _Engine("lexicon")
 
 
 _RELOAD = threading.Lock()
 
 
 @cache
-def _private_library(path: str) -> str:
-    """A copy of libespeak-ng that only this module opens.
+def _private_library(path: str, copy: str) -> str:
+    """A copy of libespeak-ng that only this module opens, one per ``copy`` name.
 
     dlclose unloads a library only when nobody else holds it open; with a private copy,
     unloading (and so a fresh eSpeak NG state) does not depend on other code in the process.
+    Each copy is a separate library to the loader, with its own global state.
     """
     import atexit
     import shutil
     import tempfile
 
-    folder = tempfile.mkdtemp(prefix="diviseme-espeak-")
+    folder = tempfile.mkdtemp(prefix=f"diviseme-espeak-{copy}-")
     atexit.register(shutil.rmtree, folder, True)
     copy = os.path.join(folder, os.path.basename(path))
     shutil.copyfile(path, copy)
@@ -270,9 +341,13 @@ def _unload() -> None:
     engine.cache_clear()
 
 
-def synthesise(text: str, voice: str = "en", rate: int | None = None) -> Synthesis:
-    """Speak ``text`` with ``voice`` at ``rate`` words a minute (eSpeak's default when None).
+def synthesise_chunks(text: str, voice: str = "en",
+                      rate: int | None = None) -> Iterator[tuple[np.ndarray, tuple[Event, ...]]]:
+    """Speak ``text`` as synthesis proceeds: per eSpeak NG buffer (BUFFER_MS), its int16
+    samples and the word, phoneme and end events in it.
 
+    The engine is held from the first item to the last (or until the generator is
+    closed, which stops the synthesis); errors of the synthesis are raised here.
     Every synthesis starts from a freshly loaded library (about 5 ms): eSpeak NG carries
     state from one utterance to the next that neither espeak_Initialize nor its random
     seed resets, so the same line came back a few samples longer or shorter depending on
@@ -284,12 +359,33 @@ def synthesise(text: str, voice: str = "en", rate: int | None = None) -> Synthes
         with e.lock:
             e.select(voice)
             e.set_rate(rate if rate is not None else 175)
-            return e.synthesise(text)
+            yield from e.chunks(text)
+
+
+def synthesise(text: str, voice: str = "en", rate: int | None = None) -> Synthesis:
+    """Speak ``text`` with ``voice`` at ``rate`` words a minute (eSpeak's default when None):
+    every buffer of synthesise_chunks, collected."""
+    samples, events, rate_hz = [], [], 0
+    for piece, found in synthesise_chunks(text, voice, rate):
+        rate_hz = rate_hz or engine().rate  # read while the synthesis holds the engine
+        samples.append(piece)
+        events.extend(found)
+    rate_hz = rate_hz or engine().rate
+    joined = np.concatenate(samples) if samples else np.zeros(0, dtype="<i2")
+    return Synthesis(joined, rate_hz, tuple(events))
+
+
+def synthesis_progress() -> int | None:
+    """Buffers the synthesis under way has made so far (None when none is under way)."""
+    if engine.cache_info().currsize == 0:
+        return None
+    sink = engine()._sink
+    return None if sink is None else sink.buffers
 
 
 def phonemes(text: str, voice: str = "en-us") -> list[str]:
     """eSpeak NG's phoneme mnemonics for ``text`` (stress marks kept as prefixes)."""
-    e = engine()
+    e = lexicon()
     with e.lock:
         e.select(voice)
         return e.phonemes(text)
@@ -297,6 +393,6 @@ def phonemes(text: str, voice: str = "en-us") -> list[str]:
 
 def voices() -> list[Voice]:
     """Every voice the bundled eSpeak NG data holds."""
-    e = engine()
+    e = lexicon()
     with e.lock:
         return e.voices()

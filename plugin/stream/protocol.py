@@ -169,19 +169,44 @@ class Session:
             message = check_client(line)
         except ProtocolError as exc:
             return [error_message(exc)]
+        if message["type"] == "text":
+            return list(self._answer_text(message))
+        return self._answer(message)
+
+    def answers(self, line):
+        """``handle``'s answer message by message, as each is made: a text message's audio
+        and frames come while eSpeak NG is still speaking the line. Closing the generator
+        early stops the synthesis."""
+        try:
+            message = check_client(line)
+        except ProtocolError as exc:
+            yield error_message(exc)
+            return
+        if message["type"] == "text":
+            yield from self._answer_text(message)
+        else:
+            yield from self._answer(message)
+
+    def _answer(self, message: dict) -> list[dict]:
         kind = message["type"]
         try:
             if kind == "phonemes":
                 return self._phonemes(message["phones"])
             if kind == "end":
                 return self._end()
-            if kind == "reset":
-                self._restart()
-                return [self.ready()]
-            return self._text(message)
+            self._restart()
+            return [self.ready()]
         except DivisemeError as exc:
             self._restart()
             return [error_message(exc), self.ready()]
+
+    def _answer_text(self, message: dict):
+        try:
+            yield from self._text(message)
+        except DivisemeError as exc:
+            self._restart()
+            yield error_message(exc, _text_field(exc))
+            yield self.ready()
 
     def _restart(self) -> None:
         self.stream = self._make()
@@ -265,17 +290,18 @@ class Session:
         out.append(self.ready())
         return out
 
-    def _text(self, message: dict) -> list[dict]:
+    def _text(self, message: dict):
         """Speak a line: its audio in chunks, each followed by the frames it made final."""
         if self.open:
-            return [{"type": "error", "field": "type",
-                     "message": "text while an utterance of phonemes is open: send end or reset "
-                                "first"}]
-        from ..speech.synthesis import speak
+            yield {"type": "error", "field": "type",
+                   "message": "text while an utterance of phonemes is open: send end or reset "
+                              "first"}
+            return
+        from ..speech.synthesis import LiveSpeech
 
-        speech = speak(message["text"], voice=message.get("voice", "en"),
-                       rate=message.get("rate"), source="text message")
-        return list(self.speak(speech))
+        live = LiveSpeech(message["text"], voice=message.get("voice", "en"),
+                          rate=message.get("rate"), source="text message")
+        yield from self.speak_live(live)
 
     def speak(self, speech):
         """Server messages for a spoken line: audio chunks and the frames the phones that
@@ -284,24 +310,62 @@ class Session:
 
         u = speech.utterance
         audio = speech.audio
-        rate = audio.rate
         pcm = np.clip(np.round(np.asarray(audio.samples, dtype=np.float64) * 32768.0),
                       -32768, 32767).astype("<i2")
-        step = max(int(rate * AUDIO_CHUNK_S), 1)
+        yield from self._spoken([(audio.rate, pcm, list(u.phones))], u.words)
+
+    def speak_live(self, live):
+        """``speak``'s messages for a line being spoken (speech.synthesis.LiveSpeech), each
+        as soon as it is known: the same messages, in the same order."""
+        yield from self._spoken(live.pieces(), live.words)
+
+    def _spoken(self, pieces, words):
+        """Audio chunks of AUDIO_CHUNK_S and, after each, the frames of the phones that start
+        before its end. ``pieces``: (rate, int16 samples, final phones) as they come; a
+        chunk goes once a known phone starts at or after its end (no later phone can start
+        before it), or once the line is over."""
+        import numpy as np
+
         stream = self.stream
-        phones = list(u.phones)
-        k = 0
-        for at in range(0, len(pcm), step):
-            piece = pcm[at:at + step]
-            yield {"type": "audio", "rate": rate, "start": at / rate, "samples": len(piece),
-                   "encoding": "pcm_s16le", "data": base64.b64encode(piece.tobytes()).decode()}
-            until = (at + len(piece)) / rate
-            j = k
-            while j < len(phones) and phones[j].start < until:
-                j += 1
-            if j > k:
-                yield from self._frames(stream.push_utterance_phones(phones[k:j], u.words))
-                k = j
+        phones: list = []
+        k = at = 0
+        held = np.zeros(0, dtype="<i2")
+        rate = step = 1
+        for rate, samples, new in pieces:
+            step = max(int(rate * AUDIO_CHUNK_S), 1)
+            phones.extend(new)
+            held = np.concatenate((held, samples)) if len(held) else samples
+            while len(held) >= step and phones and phones[-1].start >= (at + step) / rate:
+                k = yield from self._chunk(held[:step], at, rate, phones, k, words)
+                held, at = held[step:], at + step
+        for offset in range(0, len(held), step):
+            k = yield from self._chunk(held[offset:offset + step], at + offset, rate, phones, k,
+                                       words)
         if k < len(phones):
-            yield from self._frames(stream.push_utterance_phones(phones[k:], u.words))
+            yield from self._frames(stream.push_utterance_phones(phones[k:], words))
         yield from self._end()
+
+    def _chunk(self, piece, at: int, rate: int, phones: list, k: int, words):
+        """One audio message, then the frames of phones[k:] that start before its end;
+        returns the index of the first phone not pushed."""
+        yield {"type": "audio", "rate": rate, "start": at / rate, "samples": len(piece),
+               "encoding": "pcm_s16le", "data": base64.b64encode(piece.tobytes()).decode()}
+        until = (at + len(piece)) / rate
+        j = k
+        while j < len(phones) and phones[j].start < until:
+            j += 1
+        if j > k:
+            yield from self._frames(self.stream.push_utterance_phones(phones[k:j], words))
+        return j
+
+
+def _text_field(exc: DivisemeError) -> str:
+    """The field of a text message that an error of its speaking concerns."""
+    field = getattr(exc, "field", None)
+    if field:
+        return field
+    if exc.message.startswith("--rate"):
+        return "rate"
+    if exc.message.startswith("unknown voice"):
+        return "voice"
+    return "text"

@@ -28,6 +28,14 @@ MAX_AHEAD_S = 5.0
 WARM_UP = {"type": "text", "text": "Thank you, that will be all."}
 
 
+_DONE = object()  # the end of a relayed answer
+
+
+class _Failed:
+    def __init__(self, exc: BaseException):
+        self.exc = exc
+
+
 def _dumps(message: dict) -> str:
     return json.dumps(message, separators=(",", ":"))
 
@@ -64,8 +72,8 @@ class StreamServer:
                                 "message": "binary messages are not part of the protocol: send "
                                            "JSON text messages"}]
                 elif '"text"' in raw:
-                    # a line to speak takes a while: off the loop, so other clients go on
-                    answers = await asyncio.to_thread(session.handle, raw)
+                    await self._relay(ws, session, raw)
+                    continue
                 else:
                     answers = session.handle(raw)
                 for message in answers:
@@ -76,6 +84,51 @@ class StreamServer:
             self.clients -= 1
             if session.open:
                 self.log(f"client {peer} left mid-utterance; its phones are dropped")
+
+    async def _relay(self, ws, session: Session, raw: str) -> None:
+        """Answer a message that may speak a line: the session runs on a worker thread (so
+        other clients go on) and each message it makes is sent as soon as it is made, so
+        a long line's first audio reaches the client while eSpeak NG is still speaking it.
+
+        The thread never waits on the client: its messages queue here (at most one line's,
+        what the whole line held before), so a client that does not read cannot keep the
+        speech engine from the others. If the client goes, the thread stops the synthesis.
+        """
+        loop = asyncio.get_running_loop()
+        queue: asyncio.Queue = asyncio.Queue()
+        stop = threading.Event()
+
+        def hand(item) -> None:
+            try:
+                loop.call_soon_threadsafe(queue.put_nowait, item)
+            except RuntimeError:  # pragma: no cover - the loop closed: the server stops
+                stop.set()
+
+        def produce() -> None:
+            answers = session.answers(raw)
+            try:
+                for message in answers:
+                    if stop.is_set():
+                        break
+                    hand(message)
+            except BaseException as exc:  # pragma: no cover - a defect: raised in the handler
+                hand(_Failed(exc))
+            finally:
+                answers.close()
+                hand(_DONE)
+
+        worker = asyncio.ensure_future(asyncio.to_thread(produce))
+        try:
+            while True:
+                item = await queue.get()
+                if item is _DONE:
+                    break
+                if isinstance(item, _Failed):  # pragma: no cover
+                    raise item.exc
+                await ws.send(_dumps(item))
+        finally:
+            stop.set()
+            await asyncio.shield(worker)
 
     def warm_up(self) -> int:
         """Speak one short line through a session before the first client comes, so no
