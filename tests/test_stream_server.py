@@ -120,6 +120,61 @@ def test_when_a_client_sends_text_then_audio_and_frames_come_back(server):
     assert kinds.index("frame") < last_audio  # frames come while the audio is still coming
 
 
+@pytest.fixture(scope="module")
+def paragraph(shared_data) -> str:
+    """Harvard sentence list 30 read twice: about 50 s of speech."""
+    text = " ".join((shared_data / "audio" / "harvard-sentences-list30.txt").read_text().split())
+    return f"{text} {text}"
+
+
+def test_when_a_client_sends_a_long_text_then_its_audio_comes_while_espeak_speaks_and_others_are_served(  # noqa: E501
+        server, paragraph):
+    from diviseme.speech import espeak
+    from diviseme.speech.synthesis import speak
+
+    _, url = server
+    u = read_utterance(LINE)
+    with connect(url) as talker, connect(url) as other:
+        talker.recv(timeout=30)
+        other.recv(timeout=30)
+        talker.send(json.dumps({"type": "text", "text": paragraph}))
+        first = json.loads(talker.recv(timeout=30))
+        # the server is in this process: its synthesis is still under way
+        assert first["type"] == "audio" and first["start"] == 0
+        assert espeak.synthesis_progress() is not None
+        other.send(json.dumps({"type": "phonemes", "phones": _phones(u)}))
+        other.send(json.dumps({"type": "end"}))
+        served = _until(other, "end")
+        got = [first, *_until(talker, "end")]
+    frames = [m for m in served if m["type"] == "frame"]
+    assert frames == [f.to_message() for f in offline_frames(make_tracks(SETTINGS, u))]
+    spoken = speak(paragraph, source="text message").utterance
+    frames = [m for m in got if m["type"] == "frame"]
+    assert frames == [f.to_message() for f in offline_frames(make_tracks(SETTINGS, spoken))]
+    assert sum(m["samples"] for m in got if m["type"] == "audio") > 40 * 22050
+
+
+def test_when_a_client_leaves_mid_line_then_its_synthesis_stops_and_the_next_text_is_spoken(
+        server, paragraph):
+    from diviseme.speech import espeak
+
+    srv, url = server
+    with connect(url) as leaver:
+        leaver.recv(timeout=30)
+        leaver.send(json.dumps({"type": "text", "text": paragraph}))
+        assert json.loads(leaver.recv(timeout=30))["type"] == "audio"
+    for _ in range(200):  # waits for the server to notice, not for a time
+        if espeak.synthesis_progress() is None and srv.clients == 0:
+            break
+        time.sleep(0.05)
+    assert espeak.synthesis_progress() is None and srv.clients == 0
+    with connect(url) as ws:
+        ws.recv(timeout=30)
+        ws.send(json.dumps({"type": "text", "text": "Hello, world."}))
+        got = _until(ws, "end")
+    assert [m["type"] for m in got].count("audio") >= 5
+
+
 def test_when_diviseme_serve_runs_then_it_answers_on_its_port_and_stops_on_ctrl_c():
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
                              "--no-motion"], stderr=subprocess.PIPE, text=True)
