@@ -46,8 +46,8 @@ def build_parser():
     p.add_argument("--list-voices", action="store_true", help="list eSpeak NG's voices and exit")
     p.add_argument("--stream", action="store_true",
                    help="write no shot: stream the line as JSON lines of the stream protocol "
-                        "on stdout (audio chunks, each followed by the frames it makes final; "
-                        "docs/real-time.md)")
+                        "on stdout as eSpeak NG speaks it (audio chunks, each followed by the "
+                        "frames it makes final; docs/real-time.md)")
     p.add_argument("--realtime", action="store_true",
                    help="with --stream: send each audio chunk when it would start playing")
     common.add_writer_options(p)
@@ -93,6 +93,7 @@ def _body(args) -> int:
 def _stream(args) -> int:
     """The line as protocol messages on stdout, each written and flushed as eSpeak NG's
     synthesis makes it."""
+    import signal
     import time
 
     from ..pipeline import Source
@@ -107,6 +108,8 @@ def _stream(args) -> int:
     session = Session(settings)
     live = LiveSpeech(text, voice=args.voice, rate=args.rate, unknown=args.unknown,
                       source=where if args.text_file else "text argument")
+    if hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # piping into head ends quietly
     messages = session.speak_live(live)
     started = None
     try:
