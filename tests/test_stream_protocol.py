@@ -163,3 +163,23 @@ def test_when_a_text_message_comes_then_the_spoken_audio_and_its_frames_follow()
     assert frames == [f.to_message() for f in offline_frames(make_tracks(settings, speech.utterance))]
     first_frame = next(i for i, m in enumerate(answer) if m["type"] == "frame")
     assert first_frame < len(answer) // 2  # frames come between the audio chunks, not after all
+
+
+def test_when_text_lines_are_piped_through_diviseme_stream_then_each_is_spoken_and_errors_named():
+    lines = [json.dumps({"type": "text", "text": "Watch the log float in the wide river."}),
+             json.dumps({"type": "text", "text": "\u200b\u200b"}),
+             json.dumps({"type": "text", "text": "Hello.", "voice": "xx-nope"}),
+             json.dumps({"type": "text", "text": "The fire was hot."})]
+    run = subprocess.run([sys.executable, "-m", "diviseme", "stream", "--fps", "30"],
+                         input="\n".join(lines) + "\n", capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    out = [json.loads(x) for x in run.stdout.splitlines()]
+    settings = ShotSettings(source=Source(kind="text"), fps=30)
+    session = Session(settings)
+    expected = [session.ready()] + [m for line in lines for m in session.handle(line)]
+    assert out == expected
+    errors = [(m["field"], m["message"][:30]) for m in out if m["type"] == "error"]
+    assert errors == [("text", "eSpeak NG found nothing to spe"),
+                      ("voice", "unknown voice 'xx-nope'; Engli")]
+    assert [m["type"] for m in out].count("end") == 2
