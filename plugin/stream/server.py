@@ -12,10 +12,13 @@ limit rather than queued for without end.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import threading
 from collections.abc import Callable
 
+from ..errors import DivisemeError
+from ..speech import espeak
 from .protocol import Session
 
 __all__ = ["MAX_MESSAGE", "StreamServer", "serve_forever", "serve_workers"]
@@ -133,11 +136,14 @@ class StreamServer:
     def warm_up(self) -> int:
         """Speak one short line through a session before the first client comes, so no
         client waits on what the first line loads (modules, tables, eSpeak NG and its
-        dictionary); then freeze the heap, so the collector's full passes stay short.
+        dictionary, and its second copy that reads words' stress); then freeze the heap,
+        so the collector's full passes stay short.
         Returns the number of frames the line made."""
         import gc
 
         answers = Session(self.settings, living_head=self.living_head).handle(WARM_UP)
+        with contextlib.suppress(DivisemeError):  # the stress of words given without it
+            espeak.phonemes(WARM_UP["text"])
         gc.collect()
         gc.freeze()
         return sum(1 for m in answers if m["type"] == "frame")
