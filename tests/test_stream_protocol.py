@@ -183,3 +183,19 @@ def test_when_text_lines_are_piped_through_diviseme_stream_then_each_is_spoken_a
     assert errors == [("text", "eSpeak NG found nothing to spe"),
                       ("voice", "unknown voice 'xx-nope'; Engli")]
     assert [m["type"] for m in out].count("end") == 2
+
+
+def test_when_a_text_line_holds_a_phoneme_the_table_lacks_then_unknown_rest_makes_it_rest():
+    """French eSpeak NG gives /'u/, not in the SAMPA table: an error by default, as for
+    every input; a rest with the session's ``--unknown rest``, and the line is spoken."""
+    line = {"type": "text", "text": "Bonjour à tous, je suis très content.", "voice": "fr"}
+    strict = Session(ShotSettings(source=Source(kind="text")))
+    out = strict.handle(line)
+    assert [m["type"] for m in out][-2:] == ["error", "ready"]  # where it is spoken
+    assert "end" not in [m["type"] for m in out]
+    assert "unknown phoneme" in out[-2]["message"] and "--unknown rest" in out[-2]["message"]
+    lenient = Session(ShotSettings(source=Source(kind="text", unknown="rest")))
+    out = lenient.handle(line)
+    kinds = [m["type"] for m in out]
+    assert "error" not in kinds and kinds[-2:] == ["end", "ready"]
+    assert sum(k == "frame" for k in kinds) == out[-2]["frames"] > 30

@@ -296,7 +296,8 @@ class Session:
         from ..speech.synthesis import LiveSpeech
 
         live = LiveSpeech(message["text"], voice=message.get("voice", "en"),
-                          rate=message.get("rate"), source="text message")
+                          rate=message.get("rate"), unknown=self.settings.source.unknown,
+                          source="text message")
         yield from self.speak_live(live)
 
     def speak(self, speech):
