@@ -249,6 +249,32 @@ def test_when_the_shot_has_two_characters_then_prim_path_picks_the_one_shown(rep
     assert np.abs(np.array([r["weights"] for r in data["frames"]]) - bob.weights).max() < 1e-6
 
 
+def test_when_two_characters_have_other_heads_then_live_mode_gets_the_gains_of_the_one_shown(
+        repo_root, tmp_path):
+    """Ann on the sample head (AU-named), Bob on ICT-FaceKit through the arkit mapping: each
+    site's live gains are its own character's, from that character's provenance."""
+    from conftest import SHARED_DATA
+
+    from diviseme.console import generate
+
+    ict = SHARED_DATA / "heads" / "ict-facekit" / "ict-arkit-parts.usdc"
+    if not ict.is_file():
+        pytest.skip(f"the ICT-FaceKit head is not at {ict}")
+    built_player()
+    shot = tmp_path / "two" / "shot.usda"
+    line = repo_root / "sample_stages/shots/affluence/input.json"
+    assert generate.main([str(line), "-o", str(shot), "--prim-path", "/World/chars/ann", "-q"]) == 0
+    assert generate.main([str(line), "--add-to", str(shot), "--prim-path", "/World/chars/bob",
+                          "--head", str(ict), "--mapping", "arkit", "-q"]) == 0
+    sources = {}
+    for name in ("ann", "bob"):
+        assert web.main([str(shot), "-o", str(tmp_path / name), "--silent", "--prim-path",
+                         f"/World/chars/{name}", "-q"]) == 0
+        live = json.loads((tmp_path / name / "frames.json").read_text())["live"]
+        sources[name] = live["source"]
+    assert sources == {"ann": "DivisemeActionUnitAPI", "bob": "mapping arkit"}
+
+
 def test_when_the_page_is_not_built_then_diviseme_web_builds_it_with_npm(shot, tmp_path, capsys):
     import shutil
 

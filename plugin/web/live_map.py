@@ -14,31 +14,35 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pxr import Usd
+from pxr import Sdf, Usd
 
 from ..errors import DivisemeError
 
 __all__ = ["live_map"]
 
 
-def live_map(stage: Usd.Stage, shot: Path, character: str | None = None,
+def live_map(stage: Usd.Stage, shot: Path, anim: Usd.Prim,
              mapping: str | None = None) -> tuple[dict | None, str | None]:
     """``({"targets": {shape: [[au, gain], ...]}, "joints": {motion joint: bone}}, None)``,
     or ``(None, note)`` when the head cannot be bound again (live mode then drives shapes
-    of the AUs' own names). ``mapping``: the mapping to use (else the shot's own); one that
+    of the AUs' own names). ``anim``: the SkelAnimation shown (its character's head and
+    provenance are used); ``mapping``: the mapping to use (else the shot's own); one that
     does not bind the head raises its error."""
     from ..database import default_database
     from ..usd.binding import bind_head
     from ..usd.mapping import mappable_names
+    from .gltf_head import skeleton_of
 
     explicit = mapping is not None
     if mapping is None:
-        mapping, note = _shot_mapping(stage, shot)
+        mapping, note = _shot_mapping(stage, shot, anim.GetPath())
         if note:
             return None, note
     names = mappable_names(list(default_database().au_names))
     try:
-        binding, shape_map = bind_head(str(shot), names, [], mapping, character, stage=stage)
+        _, root = skeleton_of(stage, anim)
+        binding, shape_map = bind_head(str(shot), names, [], mapping, str(root.GetPath()),
+                                       stage=stage)
     except DivisemeError as exc:
         if explicit:  # --mapping that does not fit the head: the user's error, said as one
             raise
@@ -58,14 +62,15 @@ def live_map(stage: Usd.Stage, shot: Path, character: str | None = None,
     return {"targets": targets, "joints": joints, "source": shape_map.source}, None
 
 
-def _shot_mapping(stage: Usd.Stage, shot: Path) -> tuple[str | None, str | None]:
+def _shot_mapping(stage: Usd.Stage, shot: Path,
+                  anim: Sdf.Path) -> tuple[str | None, str | None]:
     """The mapping the shot was made with (None: none was), found again: a bundled name, or
     the file of its name beside the shot with the sha256 the provenance holds; else a note.
     A shot names its inputs by file name only, so a studio mapping elsewhere needs --mapping."""
     from ..usd.mapping import bundled_mappings
     from ..usd.placement import file_hash
 
-    found = _provenance(stage)
+    found = _provenance(stage, anim)
     if found is None:
         return None, None
     settings, inputs = found
@@ -83,24 +88,24 @@ def _shot_mapping(stage: Usd.Stage, shot: Path) -> tuple[str | None, str | None]
                   "give --mapping FILE for live mode on this head")
 
 
-def _provenance(stage: Usd.Stage) -> tuple[dict, dict] | None:
-    """(settings, inputs) of the shot's provenance in its layers' customLayerData."""
-    for layer in stage.GetLayerStack():
-        data = dict(layer.customLayerData).get("diviseme")
-        if not data:
-            continue
-        data = dict(data)
-        entries = [data] if "settings" in data else [dict(v) for v in data.values()
-                                                      if hasattr(v, "keys")]
-        for entry in entries:
-            try:
-                settings = json.loads(entry.get("settings") or "{}")
-            except (TypeError, ValueError):
-                continue
-            if isinstance(settings, dict):
-                inputs = {k: dict(v) for k, v in dict(entry.get("inputs") or {}).items()}
-                return settings, inputs
-    return None
+def _provenance(stage: Usd.Stage, anim: Sdf.Path) -> tuple[dict, dict] | None:
+    """(settings, inputs) of what made the character whose animation is ``anim``, from the
+    shot layer's customLayerData (one entry a character, by its prim path); None when none
+    is that character's."""
+    made = dict(stage.GetRootLayer().customLayerData).get("diviseme") or {}
+    entries = [dict(v) for k, v in dict(made).items()
+               if hasattr(v, "keys") and Sdf.Path.IsValidPathString(str(k))
+               and anim.HasPrefix(Sdf.Path(str(k)))]
+    if len(entries) != 1:
+        return None
+    entry = entries[0]
+    try:
+        settings = json.loads(entry.get("settings") or "{}")
+    except (TypeError, ValueError):
+        return None
+    if not isinstance(settings, dict):
+        return None
+    return settings, {k: dict(v) for k, v in dict(entry.get("inputs") or {}).items()}
 
 
 def _joints(stage: Usd.Stage, binding) -> list[str]:

@@ -89,7 +89,7 @@ def write_site(shot: str | os.PathLike, out: str | os.PathLike, *, character: st
     if sound is not None:
         offset = audio_offset(stage, read_speech(anim).audio, tracks.start_frame)
         audio = {"file": AUDIO, "offset": offset, "seconds": sound.duration, "source": str(audio_file)}
-    live, live_note = live_map(stage, shot, character, mapping)
+    live, live_note = live_map(stage, shot, anim, mapping)
     data = review_frames(tracks, _shot_name(shot), GLB, audio, head.meshes, head.skeleton, live)
 
     parent = out.parent if str(out.parent) else Path(".")
