@@ -49,7 +49,7 @@ def _body(args) -> int:
     layer = landmark_layer(Path(args.head), found)
     from pxr import Usd
 
-    problems = [f for f in check_landmarks(head_context(Usd.Stage.Open(layer))) if f.is_error]
+    problems = [f for f in check_landmarks(head_context(Usd.Stage.Open(layer), args.mapping)) if f.is_error]
     if problems:
         raise StageError("the landmarks found are not on a mouth (" + "; ".join(
             f.message for f in problems) + "); pick them by hand with DivisemeFaceLandmarksAPI",

@@ -3,8 +3,11 @@
 The lips are found where the mesh parts when the mouth opens: pairs of points that lie
 together at rest and far apart with the jaw open (au09_jawOpenWide, through the head's
 mapping) are the lip seam, its upper and lower halves told apart by how far each point
-drops. The corners are the seam's ends across the face, the lip centres its points on
-the midline (the most forward of each lip), the chin the most forward-down midline point
+drops. Nothing asks for a gap at rest, so sealed, overlapping and open lips are found
+alike: the upper lip centre is the lowest point of the seam's upper half on the midline
+(the edge of the upper lip's inner contour; of equal heights the most forward), the lower
+lip centre the point of the lower half on the midline nearest to it at rest. The corners
+are the seam's ends across the face, the chin the most forward-down midline point
 that follows the jaw, the nose tip the most forward midline point above the mouth, and
 upperIncisorEdge the lowest point behind the lips on the midline that stays put when the
 jaw opens. tongueTip is the point inside the mouth that travels furthest forward under the
@@ -15,7 +18,7 @@ away from them (not the gums). Everything is posed through UsdSkel (diviseme.hea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +38,12 @@ CORNER_GAP_MM = 1.5
 CORNER_GAP_FACTOR = 1.5
 #: The midline band (mm either side) where the lip centres, chin and nose tip are looked for.
 MIDLINE_MM = 1.5
+#: Upper-lip points this close in height (mm) to the lowest are as low: the most forward wins.
+LOWEST_TIE_MM = 0.05
+#: A second lower-lip point this close (mm) in distance to the upper lip centre as the one
+#: taken makes the pick unsure; so do mouth corners this far (mm) from mirroring each other.
+UNSURE_LIP_MM = 0.1
+UNSURE_CORNER_MM = 2.0
 #: A point that moves less than this (mm) with the jaw open stays put (the upper teeth).
 STILL_MM = 0.5
 #: The AU that shows the tongue tip between the teeth (the dental fricatives).
@@ -56,6 +65,8 @@ ARCH_HEIGHT_MM = 3.0
 #: square of the density (225,000 points: 1.0 GB and 10 s of CPU, benchmarks/
 #: bench_large_head.py); a denser head is refused before anything is posed.
 MAX_POINTS = 250_000
+#: Candidate points labelled with their index in the picture, per unsure landmark.
+CANDIDATE_LABELS = 12
 #: Pairs of points measured at a time in the seam search.
 _BLOCK = 1 << 20
 
@@ -74,6 +85,17 @@ class FoundLandmarks:
     face_points: np.ndarray
     to_mm: float
     how: dict[str, str] | None = None  # landmark -> how it was found, where it is not obvious
+    unsure: dict[str, str] = field(default_factory=dict)  # landmark -> why the pick is unsure
+    candidates: dict[str, list[int]] = field(default_factory=dict)  # face points considered
+
+    def override(self, name: str, index: int, points: np.ndarray, mesh: str) -> None:
+        """Put landmark ``name`` on point ``index`` of ``mesh`` (whose rest points are
+        ``points``), as a person picked it; it is then no longer unsure."""
+        self.marks[name] = (mesh, int(index))
+        self.positions[name] = points[int(index)]
+        self.unsure.pop(name, None)
+        if self.how is not None:
+            self.how[name] = "set by hand (--set)"
 
 
 def _opening(binding, shape_map, mesh, au: str = OPEN_AU) -> dict[str, float]:
@@ -128,26 +150,48 @@ def find_landmarks(stage, binding, shape_map) -> FoundLandmarks:
             raise StageError(f"found no point for {what} on the face's midline", where)
         return int(ids[np.argmax(rest[ids] @ direction)])
 
-    # the lip centres: the pair of the seam on the midline that lies closest at rest
+    # the lip centres: the upper lip's lowest midline point of the seam and the lower lip's
+    # midline point nearest to it (a gap, a seal and an overlap read alike)
     ups = np.where(lower_first, seam[:, 1], seam[:, 0])
     lows = np.where(lower_first, seam[:, 0], seam[:, 1])
-    central = np.isin(ups, on_midline(upper, centre)) & np.isin(lows, on_midline(lower, centre))
-    if not central.any():
+    mid_up = np.intersect1d(on_midline(upper, centre), ups)
+    mid_low = np.intersect1d(on_midline(lower, centre), lows)
+    if not len(mid_up) or not len(mid_low):
         raise StageError("the lips part nowhere on the face's midline", where)
-    gaps = np.linalg.norm(rest[ups] - rest[lows], axis=1) * to_mm
-    closest = np.flatnonzero(central)[np.argmin(gaps[central])]
+    height = rest[mid_up] @ up
+    lowest = mid_up[height <= height.min() + LOWEST_TIE_MM / to_mm]
+    upper_lip = int(lowest[np.argmax(rest[lowest] @ forward)])
+    reach = np.linalg.norm(rest[mid_low] - rest[upper_lip], axis=1) * to_mm
+    ranked = np.argsort(reach, kind="stable")
+    lower_lip = int(mid_low[ranked[0]])
+    unsure = {}
+    if len(ranked) > 1 and reach[ranked[1]] - reach[ranked[0]] <= UNSURE_LIP_MM:
+        unsure["lowerLipCenter"] = (
+            f"points {lower_lip} and {int(mid_low[ranked[1]])} of the lower lip lie "
+            f"{reach[ranked[0]]:.2f} and {reach[ranked[1]]:.2f} mm from the upper lip centre")
+    pair = np.linalg.norm(rest[ups] - rest[lows], axis=1) * to_mm
+    closest = float(np.linalg.norm(rest[upper_lip] - rest[lower_lip]) * to_mm)
     # the corners: the ends of the seam where the lips lie as close as at their centres
-    near = seam[gaps <= max(CORNER_GAP_MM, CORNER_GAP_FACTOR * gaps[closest])]
+    near = seam[pair <= max(CORNER_GAP_MM, CORNER_GAP_FACTOR * closest)]
     ends = np.unique(near) if len(near) else np.union1d(lower, upper)
     lateral = (rest[ends] - centre) @ left
     corner_l, corner_r = ends[np.argmax(lateral)], ends[np.argmin(lateral)]
+    mirror = rest[corner_r] - left * (2.0 * ((rest[corner_r] - centre) @ left))
+    skew = float(np.linalg.norm(rest[corner_l] - mirror)) * to_mm
     mid = 0.5 * (rest[corner_l] + rest[corner_r])
+    if skew > UNSURE_CORNER_MM:
+        unsure["mouthCornerLeft"] = (f"the corners are {skew:.1f} mm from mirroring each other "
+                                     "across the face's midline")
     marks = {
-        "upperLipCenter": int(ups[closest]),
-        "lowerLipCenter": int(lows[closest]),
+        "upperLipCenter": upper_lip,
+        "lowerLipCenter": lower_lip,
         "mouthCornerLeft": int(corner_l),
         "mouthCornerRight": int(corner_r),
     }
+    candidates = {"upperLipCenter": [int(i) for i in mid_up],
+                  "lowerLipCenter": [int(i) for i in mid_low],
+                  "mouthCornerLeft": [int(i) for i in ends[lateral > 0]],
+                  "mouthCornerRight": [int(i) for i in ends[lateral < 0]]}
     everything = skin
     height = (rest[skin] - mid) @ up
     lip_drop = moved[marks["lowerLipCenter"]]
@@ -169,7 +213,8 @@ def find_landmarks(stage, binding, shape_map) -> FoundLandmarks:
         found[TONGUE_TIP] = tip[:2]
         positions[TONGUE_TIP] = tip[2]
         how[TONGUE_TIP] = tip[3]
-    return FoundLandmarks(found, positions, up, left, forward, rest, to_mm, how)
+    return FoundLandmarks(found, positions, up, left, forward, rest, to_mm, how, unsure,
+                          candidates)
 
 
 def _too_dense(count: int, where: str, tool: str = "head landmarks") -> StageError:
@@ -385,11 +430,21 @@ def plot_landmarks(found: FoundLandmarks, target: Path, title: str) -> None:
         if box is not None:
             ax.set_xlim(-box[0], box[0])
             ax.set_ylim(-box[1], box[1])
+        if box is not None:  # the candidates: the seam's midline points and its ends
+            for name, ids in found.candidates.items():
+                q = (found.face_points[ids] - mid) * found.to_mm
+                ax.scatter(q @ h_axis, q @ v_axis, s=9, c="C0", linewidths=0)
+                if name in found.unsure:  # the points a person may pick with --set
+                    for i, c in zip(ids[:CANDIDATE_LABELS], q[:CANDIDATE_LABELS]):
+                        ax.annotate(str(i), (c @ h_axis, c @ v_axis), xytext=(2, -8),
+                                    fontsize=5, textcoords="offset points", color="C0")
         for label, p in found.positions.items():
             q = (p - mid) * found.to_mm
-            ax.plot(q @ h_axis, q @ v_axis, "o", ms=5, mfc="none", mec="C3", mew=1.4)
-            ax.annotate(label, (q @ h_axis, q @ v_axis), xytext=(6, 4), fontsize=7,
-                        textcoords="offset points", color="C3")
+            colour = "C1" if label in found.unsure else "C3"
+            ax.plot(q @ h_axis, q @ v_axis, "o", ms=5, mfc="none", mec=colour, mew=1.4)
+            ax.annotate(label + (" (unsure)" if label in found.unsure else ""),
+                        (q @ h_axis, q @ v_axis), xytext=(6, 4), fontsize=7,
+                        textcoords="offset points", color=colour)
         ax.set_aspect("equal")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("mm")

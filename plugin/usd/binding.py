@@ -9,7 +9,7 @@ name, and the animation drives each mesh that has it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +115,7 @@ class HeadBinding:
         targets = {au: tuple((token, gain) for shape, gain in pairs
                              for token in self.tokens_of(shape))
                    for au, pairs in mapping.targets.items()}
-        return Mapping(mapping.name, targets, mapping.where, mapping.optional, mapping.joints)
+        return replace(mapping, targets=targets)
 
     def received(self, shape_map: ShapeMap, aus: list[str]) -> dict[str, list[str]]:
         """Mesh path -> the AUs of ``aus`` that reach one of its shapes through ``shape_map``."""
@@ -146,6 +146,9 @@ class HeadBinding:
                   mapping: Mapping | None = None) -> ShapeMap:
         """The AU -> shape gains for this head, or a StageError saying what is missing."""
         if mapping is not None:
+            from .mapping_names import resolve_names
+
+            mapping = resolve_names(mapping, self).mapping  # the head's spelling, fallbacks
             absent = [s for s in mapping.shapes() if not self.tokens_of(s)]
             mapping = _without(mapping, [s for s in absent if s in mapping.optional])
             absent = [s for s in absent if s not in mapping.optional]
@@ -190,7 +193,7 @@ def _without(mapping: Mapping, shapes: list[str]) -> Mapping:
         return mapping
     targets = {au: tuple(p for p in pairs if p[0] not in shapes)
                for au, pairs in mapping.targets.items()}
-    return Mapping(mapping.name, targets, mapping.where, mapping.optional, mapping.joints)
+    return replace(mapping, targets=targets)
 
 
 def _listed(names, limit: int = 12) -> str:

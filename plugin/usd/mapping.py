@@ -27,6 +27,10 @@ class Mapping:
     where: str = "mapping"
     optional: frozenset[str] = frozenset()  # shapes a head may lack (ARKit's tongueOut)
     joints: dict[str, tuple[str, ...]] = field(default_factory=dict)  # motion joint -> names
+    #: shape -> other names a head may give it (matched case-insensitively)
+    aliases: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    #: shape -> shapes that stand in for it on a head without it (jawOpen from an open vowel)
+    fallbacks: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def joints_on(self, skeleton_joints) -> dict[str, str]:
         """Head-motion joint -> the skeleton's joint for it: the same path, else a joint whose
@@ -56,6 +60,20 @@ class Mapping:
         """AU -> the shape of that name (or ``shape_of[AU]``), gain 1."""
         shape_of = shape_of or {}
         return cls(name, {au: ((shape_of.get(au, au), 1.0),) for au in names}, name)
+
+    def renamed(self, names: dict[str, str]) -> Mapping:
+        """The mapping with shapes renamed (``names``: old -> new); gains of shapes that
+        become one add up, at most 1."""
+        targets = {}
+        for au, pairs in self.targets.items():
+            summed: dict[str, float] = {}
+            for shape, gain in pairs:
+                new = names.get(shape, shape)
+                summed[new] = min(1.0, summed.get(new, 0.0) + gain)
+            targets[au] = tuple(summed.items())
+        optional = frozenset(names.get(o, o) for o in self.optional)
+        return Mapping(self.name, targets, self.where, optional, self.joints, self.aliases,
+                       self.fallbacks)
 
 
 @dataclass(frozen=True)
@@ -179,8 +197,18 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
             for v in joints.values()):
         problems.append("joints: expected {head-motion joint: [names a skeleton may give it]}")
         joints = {}
+    names = {}
+    for key in ("aliases", "fallbacks"):
+        table = data.get(key, {})
+        if not isinstance(table, dict) or not all(
+                isinstance(v, list) and all(isinstance(n, str) and n for n in v)
+                for v in table.values()):
+            problems.append(f"{key}: expected {{shape: [names]}}")
+            table = {}
+        problems += [f"{key}: {k!r} is not a shape the mapping uses" for k in table if k not in used]
+        names[key] = {k: tuple(v) for k, v in table.items() if k in used}
     if problems:
         raise StageError(f"{len(problems)} problem(s) in the mapping:\n  " + "\n  ".join(problems),
                          where)
     return Mapping(str(data.get("name") or path.stem), targets, where, frozenset(optional),
-                   {k: tuple(v) for k, v in joints.items()})
+                   {k: tuple(v) for k, v in joints.items()}, names["aliases"], names["fallbacks"])

@@ -199,7 +199,7 @@ def check_landmarks(ctx: HeadContext) -> list[Finding]:
     up = _up(ctx.stage)
     out = []
     lips = float((p["upperLipCenter"] - p["lowerLipCenter"]).dot(up)) * to_mm
-    if lips < -0.5:
+    if lips < -0.5 and not _lower_lip_drops(ctx, prim, marks, up):
         out.append(error("LipsUpsideDown", prim, f"upperLipCenter is {-lips:.1f} mm below "
                          "lowerLipCenter along the stage's up axis; swap them, or set upAxis "
                          "to the axis the face stands along"))
@@ -219,6 +219,24 @@ def check_landmarks(ctx: HeadContext) -> list[Finding]:
         out.append(error("FaceNotUpright", prim, "along the stage's up axis the nose tip must be "
                          "above the mouth and the chin below it; fix the landmarks or upAxis"))
     return out + _tongue_tip(ctx, p, up, to_mm)
+
+
+def _lower_lip_drops(ctx: HeadContext, prim, marks: dict, up: np.ndarray) -> bool:
+    """True when the widest opening (au09 through the head's shapes) drops lowerLipCenter
+    further than upperLipCenter: lips that overlap at rest, not landmarks swapped."""
+    from ...heads.calibrate import pose_points
+    from ...heads.landmarks import OPEN_AU, _opening
+    from .head_shapes import _shape_map
+
+    try:
+        shape_map = _shape_map(ctx)[0]
+        face = ctx.binding.face_mesh
+        rest, opened = pose_points(ctx.stage, prim, [{}, _opening(ctx.binding, shape_map, face,
+                                                                  OPEN_AU)])
+    except Exception:  # noqa: BLE001 - a head that cannot be posed is reported elsewhere
+        return False
+    drop = (rest - opened) @ up
+    return bool(drop[marks["lowerLipCenter"]] > drop[marks["upperLipCenter"]] + 1e-9)
 
 
 #: Where a tongue tip may lie at rest: this far behind the upper lip centre at most (mm),
