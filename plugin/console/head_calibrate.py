@@ -9,7 +9,13 @@ the head lacks, and writes the calibrated mapping (the input's reasons kept). A 
 without the mapping's optional tongueOut gets the procedural one in memory first, as
 head bake adds it, so the dental AU's tongueOut gain is fitted on the shape it will drive. The head
 needs face landmarks (diviseme head landmarks), upperIncisorEdge for the labiodentals
-and tongueTip with it for the dentals.
+and tongueTip with it for the dentals. The aperture counts from the head's own closed lips
+(data/closure.json: the rest where the lips touch or overlap at rest, else the lowest the
+shapes reach), so lips that overlap at rest close by the table. A fit that puts an AU
+outside the bounds of data/calibration.json (fit_bounds: e.g. a rounding that leaves 2 %
+of the mouth's width) is refused, naming the AU and the value, and nothing is written.
+The mapping's shapes are matched to the head's names (aliases, and jawOpen from an open
+vowel where the head has none), and the calibrated mapping names the head's own shapes.
 
 examples:
   diviseme head landmarks avatar.usdc --mapping arkit -o avatar.landmarks.usda
@@ -54,11 +60,13 @@ def _body(args) -> int:
     from ..atomic import write_text
     from ..database import default_database
     from ..datafiles import load_json
+    from ..errors import StageError
     from ..heads.calibrate import calibrate, class_summary, mapping_document, mapping_text
     from ..heads.landmarks import refuse_dense
     from ..heads.tongue import ensure_tongue_out, needs_tongue_out
     from ..usd.binding import bind_head
     from ..usd.mapping import SCHEMA, _find, load_mapping
+    from ..usd.mapping_names import resolve_names
     from ..usd.open_stage import open_stage
     from ..usd.schema import LANDMARKS_API
     from ..usd.validate.gate import refuse_unusable
@@ -71,6 +79,7 @@ def _body(args) -> int:
     mapping = load_mapping(args.mapping, db.au_names)
     raw = load_json(_find(args.mapping), SCHEMA)
     binding, shape_map = bind_head(args.head, db.au_names, mapping=mapping, stage=stage)
+    mapping = resolve_names(mapping, binding).mapping  # the head's own names for its shapes
     face = stage.GetPrimAtPath(binding.face_mesh.mesh)
     if face.HasAPI(LANDMARKS_API) and needs_tongue_out(binding, shape_map):  # as head bake adds it
         stage.SetEditTarget(stage.GetSessionLayer())
@@ -79,6 +88,14 @@ def _body(args) -> int:
             lambda: bind_head(args.head, db.au_names, mapping=mapping, stage=stage),
             lambda line: info(args, f"diviseme {NAME}: {line}"))
     result = calibrate(stage, binding, mapping, db.au_names)
+    wild = result.out_of_bounds()
+    if wild:
+        au, quantity, value, (low, high) = wild[0]
+        more = f" (and {len(wild) - 1} more)" if len(wild) > 1 else ""
+        raise StageError(f"the fit puts {au} at {quantity} {value:.2f}, outside the bounds "
+                         f"{low:g}..{high:g} of data/calibration.json fit_bounds{more}; nothing "
+                         "written: check the landmarks (head landmarks --plot) and the mapping's "
+                         "shapes", args.head)
     summary = class_summary(result)
     doc = mapping_document(raw, result, mapping, Path(args.head).name)
     write_text(args.output, mapping_text(doc))

@@ -26,17 +26,14 @@ NAME = "head check"
 
 
 def _body(args) -> int:
-    from ..errors import StageError
-    from ..usd.binding import mappable_names
-    from ..usd.mapping import load_mapping
-    from ..usd.open_stage import open_stage
-    from ..usd.validate.head import check_head
-    from ..usd.validate.rules import HEAD_NAMES, validate_stage
-
     from ..database import default_database
-    from ..usd.binding import used_action_units
+    from ..errors import StageError
+    from ..usd.binding import mappable_names, used_action_units
+    from ..usd.mapping import load_mapping
     from ..usd.mapping_names import choose_mapping
-    from ..usd.validate.head import head_context
+    from ..usd.open_stage import open_stage
+    from ..usd.validate.head import check_head, head_context
+    from ..usd.validate.rules import HEAD_NAMES, validate_stage
 
     stage = open_stage(args.head)
     db = default_database()

@@ -22,6 +22,7 @@ import numpy as np
 from ..articulation import ArticulationTable, default_articulation
 from ..datafiles import bundled
 from ..errors import StageError
+from ..measure.closure import closed_zero, signed_gap
 from ..usd.mapping import Mapping
 from ..usd.schema import (
     INCISOR_EDGE,
@@ -81,6 +82,9 @@ class LandmarkModel:
     deltas: dict[str, np.ndarray]  # landmark -> (shapes, 3)
     to_mm: float
     forward: np.ndarray
+    up: np.ndarray | None = None  # the stage's up axis; None: the aperture is unsigned
+    zero_mm: float = 0.0  # the signed lip gap the head's lips close to (measure/closure.py)
+    closure: str = ""  # how the zero was found
 
     @classmethod
     def from_head(cls, stage, binding, shapes: list[str]) -> LandmarkModel:
@@ -118,8 +122,18 @@ class LandmarkModel:
                 deltas[name] = np.array([p[index] - posed[0][index] for p in posed[1:]])
         up = np.array([0.0, 0.0, 1.0]) if UsdGeom.GetStageUpAxis(stage) == "Z" else np.array(
             [0.0, 1.0, 0.0])
-        return cls(list(shapes), rest, deltas, UsdGeom.GetStageMetersPerUnit(stage) * 1000.0,
-                   _forward(rest, up))
+        to_mm = UsdGeom.GetStageMetersPerUnit(stage) * 1000.0
+        model = cls(list(shapes), rest, deltas, to_mm, _forward(rest, up), up)
+        gaps = model.gaps(np.vstack([np.zeros(len(shapes)), np.eye(len(shapes))]))
+        model.zero_mm, model.closure = closed_zero(float(gaps[0]), [float(g) for g in gaps[1:]])
+        return model
+
+    def gaps(self, weights: np.ndarray) -> np.ndarray:
+        """The lips' signed gap (mm, negative where they overlap) for each row of weights."""
+        upper, lower = (self.rest[n] + weights @ self.deltas[n] for n in LIPS)
+        if self.up is None:
+            return np.linalg.norm(upper - lower, axis=-1) * self.to_mm
+        return signed_gap(upper, lower, self.up) * self.to_mm
 
     def measure(self, weights: np.ndarray) -> dict[str, float | None]:
         """The table's quantities with the shapes at ``weights`` (one per shape)."""
@@ -134,7 +148,7 @@ class LandmarkModel:
         travel = [(p[n] - self.rest[n]) @ self.forward for n in LIPS]
         edge, tip = p.get(INCISOR_EDGE), p.get(TONGUE_TIP)
         return {
-            "aperture_mm": np.linalg.norm(p[LIPS[0]] - p[LIPS[1]], axis=1) * self.to_mm,
+            "aperture_mm": self.gaps(weights) - self.zero_mm,
             "width_ratio": width / rest_width,
             "protrusion_mm": 0.5 * (travel[0] + travel[1]) * self.to_mm,
             "lip_teeth_mm": None if edge is None
@@ -236,6 +250,21 @@ class Calibration:
                     out.append((sample, quantity, v))
         return out
 
+    def out_of_bounds(self, bounds: dict | None = None) -> list[tuple[str, str, float, tuple]]:
+        """(AU, quantity, value, (low, high)) of every AU at weight 1 whose fitted value lies
+        outside the bounds of data/calibration.json (fit_bounds)."""
+        bounds = bounds if bounds is not None else _parameters()["fit_bounds"]
+        out = []
+        for au in self.au_names:
+            if not self.after[self.au_names.index(au)].any():
+                continue
+            values = self.au_values(self.after, au)
+            for quantity, (low, high) in bounds.items():
+                v = values.get(quantity)
+                if v is not None and not low <= v <= high:
+                    out.append((au, quantity, float(v), (float(low), float(high))))
+        return out
+
     def mapping(self, original: Mapping) -> dict[str, dict[str, float]]:
         """AU -> {shape: gain}: the calibrated gains in the original's order and shapes.
 
@@ -268,20 +297,41 @@ def _targets(samples: list[Sample], params: dict):
     return out
 
 
+class _Targets:
+    """The judged ranges of ``_targets`` as arrays, in their order, for one vectorised miss."""
+
+    def __init__(self, targets, width_mm: float):
+        self.quantities = list(dict.fromkeys(q for _, q, _, _, _ in targets))
+        self.kind = np.array([self.quantities.index(q) for _, q, _, _, _ in targets], dtype=int)
+        self.row = np.array([r for r, _, _, _, _ in targets], dtype=int)
+        self.low = np.array([np.nan if lo is None else lo for _, _, lo, _, _ in targets])
+        self.high = np.array([np.nan if hi is None else hi for _, _, _, hi, _ in targets])
+        self.weight = np.array([w for *_, w in targets], dtype=np.float64)
+        self.scale = np.array([width_mm if q == "width_ratio" else 1.0
+                               for _, q, _, _, _ in targets])
+
+    def misses(self, values: dict) -> np.ndarray:
+        """Each judged value's distance outside its range, scaled and weighted; targets of a
+        quantity the head cannot measure are left out."""
+        table = np.full((len(self.quantities), len(next(v for v in values.values()
+                                                          if v is not None))), np.nan)
+        known = np.zeros(len(self.quantities), dtype=bool)
+        for i, q in enumerate(self.quantities):
+            if values.get(q) is not None:
+                table[i], known[i] = values[q], True
+        keep = known[self.kind]
+        v = table[self.kind[keep], self.row[keep]]
+        low, high = self.low[keep], self.high[keep]
+        below = np.where(np.isnan(low), 0.0, np.maximum(0.0, low - v))
+        above = np.where(np.isnan(high), 0.0, np.maximum(0.0, v - high))
+        return (below + above) * self.scale[keep] * self.weight[keep]
+
+
 def _residuals(gains, index, weights, targets, model, base, params, width_mm, au_names):
     full = np.zeros_like(base)
     full[index] = gains
     values = model.measure_many(np.clip(weights @ full, 0.0, 1.0))
-    out = []
-    for row, quantity, low, high, weight in targets:
-        column = values.get(quantity)
-        if column is None:
-            continue
-        v = column[row]
-        scale = width_mm if quantity == "width_ratio" else 1.0
-        miss = (0.0 if low is None else max(0.0, low - v)) + (
-            0.0 if high is None else max(0.0, v - high))
-        out.append(miss * scale * weight)
+    out = list(targets.misses(values))
     widest = params.get("widest")
     if widest in au_names:
         apertures = model.measure_many(np.clip(full, 0.0, 1.0))["aperture_mm"]
@@ -310,8 +360,8 @@ def calibrate(stage, binding, mapping: Mapping, au_names: list[str],
     width_mm = float(np.linalg.norm(model.rest["mouthCornerLeft"] - model.rest["mouthCornerRight"])
                      ) * model.to_mm
     weights = np.array([sample.au_weights for sample in samples])
-    args = (index, weights, _targets(samples, params), model, before, params, width_mm,
-            list(au_names))
+    args = (index, weights, _Targets(_targets(samples, params), width_mm), model, before,
+            params, width_mm, list(au_names))
     start = _residuals(before[index], *args)
     fit = least_squares(_residuals, before[index], bounds=(0.0, 1.0), args=args,
                         max_nfev=int(params["max_evaluations"]))
@@ -355,6 +405,10 @@ def mapping_document(raw: dict, result: Calibration, original: Mapping, head: st
     for au, entry in raw["action_units"].items():
         units[au] = {**entry, "shapes": gains.get(au, entry["shapes"])}
     doc["action_units"] = units
+    used = {shape for entry in units.values() for shape in entry["shapes"]}
+    for key in ("aliases", "fallbacks"):  # the shapes now carry the head's own names
+        if key in doc:
+            doc[key] = {k: v for k, v in doc[key].items() if k in used}
     doc["calibrated_on"] = head
     return doc
 

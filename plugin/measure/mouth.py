@@ -1,6 +1,9 @@
 """Mouth measurements of a posed face: lip aperture, width, protrusion, lip-teeth distance and
 how far the tongue tip shows in front of the upper teeth (mm).
 
+The aperture counts from the head's own closed lips (measure/closure.py): the lip centres'
+distance, negative where they overlap, less the gap they close to.
+
 The face is posed by USD's own UsdSkel code at every frame: the SkelAnimation's weights
 are remapped to the mesh by its SkinningQuery, applied by BlendShapeQuery, and skinned
 by SkinningQuery.ComputeSkinnedPoints. Nothing here re-implements the deformation.
@@ -27,6 +30,7 @@ from ..usd.schema import (
     read_landmarks,
     read_speech,
 )
+from .closure import closed_zero, signed_gap, touch_mm
 
 FRAME_KEYS = ("frame", "time", "phoneme", "aperture_mm", "width_mm", "protrusion_mm",
               "lip_teeth_mm", "tongue_visible_mm")
@@ -85,6 +89,9 @@ class Measurement:
     #: vowel group -> the aperture (mm) the head shows with the group's database centre AU
     #: at its degree, alone: the vowel's target (see vowel_targets)
     vowel_targets: dict[str, float] = field(default_factory=dict)
+    #: the signed lip gap (mm) the head's lips close to: the aperture's zero (data/closure.json)
+    closed_mm: float = 0.0
+    closure: str = ""  # how the zero was found, in words
 
     @property
     def tongue_shows(self) -> bool:
@@ -112,6 +119,7 @@ class Measurement:
             "tongue_reach_mm": None if self.tongue_reach_mm is None
             else round(self.tongue_reach_mm, 4),
             "rest": {k: round(v, 4) for k, v in self.rest.items()},
+            "closed_mm": round(self.closed_mm, 4), "closure": self.closure,
             "peaks": {k: peak(k) for k in ("aperture_mm", "width_mm", "protrusion_mm",
                                            "tongue_visible_mm")},
             "vowel_targets": {k: round(v, 4) for k, v in self.vowel_targets.items()},
@@ -285,7 +293,12 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
     if poser.anim:
         result.animation = str(poser.anim.GetPrim().GetPath())
         result.skeleton = str(poser.skel_query.GetSkeleton().GetPrim().GetPath())
-    for frame in (frames if frames is not None else range(start, end + 1)):
+    frame_list = list(frames if frames is not None else range(start, end + 1))
+    if frame_list:
+        result.closed_mm, result.closure = _closed_zero(poser, Usd.TimeCode(frame_list[0]),
+                                                        marks, up, to_mm)
+    zero = result.closed_mm
+    for frame in frame_list:
         time = Usd.TimeCode(frame)
         rest = dict(zip(names, poser.pose(time, rest=True)[index]))
         posed = dict(zip(names, poser.pose(time)[index]))
@@ -302,7 +315,7 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
         result.frames.append(FrameMeasure(
             frame=int(frame), time=float(seconds),
             phoneme=speech.phoneme_at(seconds) if speech is not None else None,
-            aperture_mm=float(np.linalg.norm(posed["upperLipCenter"] - posed["lowerLipCenter"])) * to_mm,
+            aperture_mm=_gap(posed, up, to_mm) - zero,
             width_mm=float(np.linalg.norm(posed["mouthCornerLeft"] - posed["mouthCornerRight"])) * to_mm,
             protrusion_mm=float(np.mean(travel)) * to_mm,
             lip_teeth_mm=lip_teeth,
@@ -310,7 +323,7 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
         ))
         if not result.rest:
             result.rest = {
-                "aperture_mm": float(np.linalg.norm(rest["upperLipCenter"] - rest["lowerLipCenter"])) * to_mm,
+                "aperture_mm": _gap(rest, up, to_mm) - zero,
                 "width_mm": float(np.linalg.norm(rest["mouthCornerLeft"] - rest["mouthCornerRight"])) * to_mm,
             }
             if teeth is not None:
@@ -320,8 +333,28 @@ def measure_stage(path: str | Path, *, mesh: str | None = None,
                     tip = tongue[2].pose(time, rest=True)[tongue[1]]
                     result.rest["tongue_visible_mm"] = float((tip - edge) @ forward) * to_mm
                     result.tongue_reach_mm = tongue_reach(teeth, tongue, time, forward, to_mm)
-            result.vowel_targets = vowel_targets(poser, time, marks, to_mm)
+            result.vowel_targets = vowel_targets(poser, time, marks, to_mm, up, zero)
     return result
+
+
+def _gap(points: dict[str, np.ndarray], up: np.ndarray, to_mm: float) -> float:
+    """The lips' signed gap (mm): negative where they overlap."""
+    return float(signed_gap(points["upperLipCenter"], points["lowerLipCenter"], up)) * to_mm
+
+
+def _closed_zero(poser: _Poser, time: Usd.TimeCode, marks: dict[str, int], up: np.ndarray,
+                 to_mm: float) -> tuple[float, str]:
+    """The aperture's zero (mm) and how it was found: the rest gap where the lips touch at
+    rest, else the lowest gap a channel of the animation at 1 brings them to."""
+    lips = [marks["upperLipCenter"], marks["lowerLipCenter"]]
+    upper, lower = poser.pose(time, rest=True)[lips]
+    rest = float(signed_gap(upper, lower, up)) * to_mm
+    reached = []
+    if rest > touch_mm() and poser.anim and poser.shapes is not None:
+        for channel in poser.anim.GetBlendShapeOrder():
+            upper, lower = poser.pose(time, channels={str(channel): 1.0})[lips]
+            reached.append(float(signed_gap(upper, lower, up)) * to_mm)
+    return closed_zero(rest, reached)
 
 
 def tongue_reach(teeth, tongue, time: Usd.TimeCode, forward: np.ndarray,
@@ -343,7 +376,8 @@ def tongue_reach(teeth, tongue, time: Usd.TimeCode, forward: np.ndarray,
 
 
 def vowel_targets(poser: _Poser, time: Usd.TimeCode, marks: dict[str, int],
-                  to_mm: float) -> dict[str, float]:
+                  to_mm: float, up: np.ndarray | None = None,
+                  zero: float = 0.0) -> dict[str, float]:
     """Vowel group -> the lip aperture (mm) with the group's centre AU of the bundled
     database at its degree and nothing else: what the vowel opens to when no neighbour
     takes from it. Only where the animation drives the AU by name (a head with AU shapes,
@@ -358,5 +392,8 @@ def vowel_targets(poser: _Poser, time: Usd.TimeCode, marks: dict[str, int],
     for group, entry in default_database().vowel_centres.items():
         if entry.action_unit in channels:
             upper, lower = poser.pose(time, channels={entry.action_unit: entry.degree})[lips]
-            out[group] = float(np.linalg.norm(upper - lower)) * to_mm
+            if up is None:
+                out[group] = float(np.linalg.norm(upper - lower)) * to_mm
+            else:
+                out[group] = float(signed_gap(upper, lower, up)) * to_mm - zero
     return out
