@@ -59,7 +59,7 @@ def _body(args) -> int:
         mesh = found.marks.get(name, (str(binding.face_mesh.mesh), 0))[0]
         points = _rest_points(stage, mesh)
         if not 0 <= index < len(points):
-            raise UsageError(f"--set {name}={index}: the mesh <{mesh}> has {len(points)} points "
+            raise UsageError(f"{name}={index}: the mesh <{mesh}> has {len(points)} points "
                              f"(0-{len(points) - 1})", "--set")
         found.override(name, index, points, mesh)
     layer = landmark_layer(Path(args.head), found)

@@ -199,10 +199,14 @@ def check_landmarks(ctx: HeadContext) -> list[Finding]:
     up = _up(ctx.stage)
     out = []
     lips = float((p["upperLipCenter"] - p["lowerLipCenter"]).dot(up)) * to_mm
-    if lips < -0.5 and not _lower_lip_drops(ctx, prim, marks, up):
+    drop = _lower_lip_drop(ctx, prim, marks, up, to_mm)
+    if lips < -0.5 and not (drop is not None and drop > 0.0):
         out.append(error("LipsUpsideDown", prim, f"upperLipCenter is {-lips:.1f} mm below "
                          "lowerLipCenter along the stage's up axis; swap them, or set upAxis "
                          "to the axis the face stands along"))
+    elif drop is not None and drop < -0.5:
+        out.append(error("LipsUpsideDown", prim, f"the widest opening drops upperLipCenter "
+                         f"{-drop:.1f} mm further than lowerLipCenter: they are swapped"))
     aperture = float(np.linalg.norm(p["upperLipCenter"] - p["lowerLipCenter"])) * to_mm
     if aperture > REST_APERTURE_MM:
         out.append(error("LipsNotOnInnerContour", prim, f"the lip centres are {aperture:.1f} mm "
@@ -221,9 +225,11 @@ def check_landmarks(ctx: HeadContext) -> list[Finding]:
     return out + _tongue_tip(ctx, p, up, to_mm)
 
 
-def _lower_lip_drops(ctx: HeadContext, prim, marks: dict, up: np.ndarray) -> bool:
-    """True when the widest opening (au09 through the head's shapes) drops lowerLipCenter
-    further than upperLipCenter: lips that overlap at rest, not landmarks swapped."""
+def _lower_lip_drop(ctx: HeadContext, prim, marks: dict, up: np.ndarray,
+                    to_mm: float) -> float | None:
+    """How much further (mm) the widest opening (au09 through the head's shapes) drops
+    lowerLipCenter than upperLipCenter: above zero for lips in their places, also lips that
+    overlap at rest; None where the head cannot be posed so."""
     from ...heads.calibrate import pose_points
     from ...heads.landmarks import OPEN_AU, _opening
     from .head_shapes import _shape_map
@@ -234,9 +240,11 @@ def _lower_lip_drops(ctx: HeadContext, prim, marks: dict, up: np.ndarray) -> boo
         rest, opened = pose_points(ctx.stage, prim, [{}, _opening(ctx.binding, shape_map, face,
                                                                   OPEN_AU)])
     except Exception:  # noqa: BLE001 - a head that cannot be posed is reported elsewhere
-        return False
-    drop = (rest - opened) @ up
-    return bool(drop[marks["lowerLipCenter"]] > drop[marks["upperLipCenter"]] + 1e-9)
+        return None
+    drop = (rest - opened) @ up * to_mm
+    if not np.abs(drop).max() > 0.0:
+        return None
+    return float(drop[marks["lowerLipCenter"]] - drop[marks["upperLipCenter"]])
 
 
 #: Where a tongue tip may lie at rest: this far behind the upper lip centre at most (mm),
