@@ -11,7 +11,8 @@ stand-alone .usdc, as a studio would hand the head over:
 - ``no_jaw_open``: ARKit's shapes less jawOpen, with an open-vowel shape (viseme_aa) beside them;
 - ``metres_z_up``: the head in metres with Z up (the Blender file's own axes, no root scale).
 
-Run as a script to write them all: ``python tests/studio_heads.py OUTDIR``.
+Run as a script to write them all: ``python tests/studio_heads.py OUTDIR [ICT.usdc]`` (the
+ICT-FaceKit parts head; default: the one in ../shared/data).
 """
 
 from __future__ import annotations
@@ -218,7 +219,8 @@ def build_all(outdir: Path, source: Path = SOURCE) -> dict[str, Path]:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 2:
-        sys.exit("usage: python tests/studio_heads.py OUTDIR")
-    for name, path in build_all(Path(sys.argv[1])).items():
+    if len(sys.argv) not in (2, 3):
+        sys.exit("usage: python tests/studio_heads.py OUTDIR [ICT-ARKIT-PARTS.usdc]")
+    source = Path(sys.argv[2]) if len(sys.argv) == 3 else SOURCE
+    for name, path in build_all(Path(sys.argv[1]), source).items():
         print(f"{name:<12} {path}")

@@ -15,7 +15,7 @@ import json
 import numpy as np
 import pytest
 import studio_heads
-from ict_heads import HAND_LANDMARKS
+from ict_heads import HAND_LANDMARKS, marked_head
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from diviseme.console import main as cli
@@ -296,3 +296,31 @@ def test_when_a_studio_head_shot_is_rendered_then_a_review_frame_is_written(
     with OpenEXR.File(str(tmp_path / "frames" / f"{name}.1003.exr")) as f:
         rgb = np.asarray(next(iter(f.channels().values())).pixels, dtype=np.float64)
     assert np.isfinite(rgb).all() and rgb.max() > 0.05
+
+
+@pytest.mark.slow
+def test_when_a_fit_leaves_the_bounds_then_calibrate_names_the_row_and_writes_nothing(
+        studio, tmp_path):
+    # "corners" put on the upper and the lower lip 2 mm apart: every opening of the jaw
+    # "widens" that mouth several times over, which no gains in [0, 1] can bring back
+    marks = dict(HAND_LANDMARKS, mouthCornerLeft=5526, mouthCornerRight=5515)
+    head = marked_head(studio.heads["sealed"], tmp_path / "corners.usda", landmarks=marks,
+                       incisor=True)
+    out = tmp_path / "calibrated.json"
+    code, _, stderr = _run(["head", "calibrate", str(head), "--mapping", "arkit", "-o",
+                            str(out)])
+    assert code != 0 and not out.exists()
+    assert stderr.count("\n") == 1 and stderr.startswith("diviseme head calibrate: error: ")
+    assert "the fit puts au01_roundedTeethClose at width_ratio 3.4" in stderr
+    assert "outside the bounds 0.5..1.6 of data/calibration.json fit_bounds" in stderr
+    assert "nothing written" in stderr
+
+
+def test_when_the_fit_bounds_are_read_then_they_cover_every_judged_quantity():
+    from diviseme.articulation import QUANTITIES
+    from diviseme.datafiles import bundled
+
+    bounds = bundled("calibration.json", "diviseme.Calibration")["fit_bounds"]
+    assert set(bounds) == set(QUANTITIES)
+    assert all(low < high for low, high in bounds.values())
+    assert bounds["width_ratio"][0] > 0.02  # the absurd rounding of the report is out

@@ -51,7 +51,7 @@ def _body(args) -> int:
                 choice = None  # the findings below say what does not bind
             if choice is not None:
                 mapping = choice.mapping
-                what = f"mapping {choice.name}" if choice.mapping else f"the {choice.name}"
+                what = f"mapping {choice.name}" if choice.mapping else "no mapping"
                 chose = f"{what}: {choice.reason} (--mapping picks another)"
     findings = validate_stage(stage, diviseme=True, usd=False, skip=HEAD_NAMES)
     findings = sorted(set(findings + check_head(stage, mapping)),

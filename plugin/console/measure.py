@@ -79,6 +79,9 @@ def _body(args) -> int:
 
         table = load_articulation(args.table)
     m = measure_stage(args.stage, mesh=args.mesh, frames=frames)
+    if m.closed_mm:  # the zero is not the lips' contact: say where it is
+        common.info(args, f"{args.stage}: the aperture counts from the head's closed lips: "
+                          f"{m.closure}")
     if args.plot:
         from ..measure.plot import plot_measurement, stage_motion
 

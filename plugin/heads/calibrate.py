@@ -409,6 +409,9 @@ def mapping_document(raw: dict, result: Calibration, original: Mapping, head: st
     for key in ("aliases", "fallbacks"):  # the shapes now carry the head's own names
         if key in doc:
             doc[key] = {k: v for k, v in doc[key].items() if k in used}
+            if not doc[key]:  # nothing left to match: the table and its reason go
+                doc.pop(key)
+                doc.pop(f"{key}_reason", None)
     doc["calibrated_on"] = head
     return doc
 

@@ -431,10 +431,10 @@ def plot_landmarks(found: FoundLandmarks, target: Path, title: str) -> None:
             ax.set_xlim(-box[0], box[0])
             ax.set_ylim(-box[1], box[1])
         if box is not None:  # the candidates: the seam's midline points and its ends
-            for name, ids in found.candidates.items():
+            for mark, ids in found.candidates.items():
                 q = (found.face_points[ids] - mid) * found.to_mm
                 ax.scatter(q @ h_axis, q @ v_axis, s=9, c="C0", linewidths=0)
-                if name in found.unsure:  # the points a person may pick with --set
+                if mark in found.unsure:  # the points a person may pick with --set
                     for i, c in zip(ids[:CANDIDATE_LABELS], q[:CANDIDATE_LABELS]):
                         ax.annotate(str(i), (c @ h_axis, c @ v_axis), xytext=(2, -8),
                                     fontsize=5, textcoords="offset points", color="C0")
