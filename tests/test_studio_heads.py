@@ -308,7 +308,7 @@ def test_when_a_fit_leaves_the_bounds_then_calibrate_names_the_row_and_writes_no
                        incisor=True)
     out = tmp_path / "calibrated.json"
     code, _, stderr = _run(["head", "calibrate", str(head), "--mapping", "arkit", "-o",
-                            str(out)])
+                            str(out), "-q"])
     assert code != 0 and not out.exists()
     assert stderr.count("\n") == 1 and stderr.startswith("diviseme head calibrate: error: ")
     assert "the fit puts au01_roundedTeethClose at width_ratio 3.4" in stderr
