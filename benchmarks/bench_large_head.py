@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-HEAD = ROOT / "sample_stages" / "head" / "head.usda"
+HEAD = ROOT / "sample_stages" / "head" / "head.usdc"
 FACE = "/Head/Geom/Face"
 TARGET_S = 30.0
 TARGET_MB = 1536.0

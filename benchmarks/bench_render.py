@@ -36,7 +36,7 @@ def _peak_mb() -> float:
 def _stage(folder: Path) -> Path:
     """The sample shot when it exists, else the test suite's small animated head."""
     shots = sorted((REPO / "sample_stages" / "shots").glob("*/shot.usda"))
-    if shots and (REPO / "sample_stages" / "head" / "head.usda").is_file():
+    if shots and (REPO / "sample_stages" / "head" / "head.usdc").is_file():
         return shots[0]
     sys.path.insert(0, str(REPO / "tests"))
     from render_fixtures import build_head_stage

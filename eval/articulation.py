@@ -215,7 +215,7 @@ def print_table(report: dict, out=sys.stdout) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="eval/articulation.py", description=__doc__.split("\n")[0])
     parser.add_argument("--json", default=str(REPO / "out" / "eval" / "eval.json"), metavar="OUT")
-    parser.add_argument("--head", default=str(REPO / "sample_stages" / "head" / "head.usda"))
+    parser.add_argument("--head", default=str(REPO / "sample_stages" / "head" / "head.usdc"))
     args = parser.parse_args(argv)
     import diviseme  # noqa: F401  (registers the schema)
     from diviseme.atomic import write_text

@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(REPO / "out" / "eval"), metavar="FOLDER",
                         help="where the pictures go (default out/eval)")
     parser.add_argument("--json", default=None, metavar="OUT.json")
-    parser.add_argument("--head", default=str(REPO / "sample_stages" / "head" / "head.usda"))
+    parser.add_argument("--head", default=str(REPO / "sample_stages" / "head" / "head.usdc"))
     parser.add_argument("--data", default=str(DATA), metavar="FOLDER",
                         help="the folder of corpora (default ../shared/data/ema)")
     args = parser.parse_args(argv)

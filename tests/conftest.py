@@ -26,10 +26,10 @@ def repo_root() -> Path:
 @pytest.fixture(scope="session")
 def sample_head() -> Path:
     """The bundled sample head; skip when it is not built."""
-    path = REPO / "sample_stages" / "head" / "head.usda"
+    path = REPO / "sample_stages" / "head" / "head.usdc"
     if not path.is_file():
         pytest.skip("the sample head is not built yet (diviseme head --from-ict "
-                    "../shared/data/heads/ict-facekit -o sample_stages/head/head.usda)")
+                    "../shared/data/heads/ict-facekit -o sample_stages/head/head.usdc)")
     return path
 
 

@@ -29,8 +29,8 @@ def _line_of(path, needle):
 
 @pytest.fixture(scope="module")
 def sample_shot(repo_root):
-    if not (repo_root / "sample_stages" / "head" / "head.usda").is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+    if not (repo_root / "sample_stages" / "head" / "head.usdc").is_file():
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     return repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda"
 
 
@@ -92,7 +92,7 @@ def test_when_a_range_names_an_unknown_quantity_then_the_table_is_refused(tmp_pa
 
 
 def test_the_sample_head_names_the_upper_incisor_edge_on_its_upper_teeth(repo_root, sample_shot):
-    stage = Usd.Stage.Open(str(repo_root / "sample_stages" / "head" / "head.usda"))
+    stage = Usd.Stage.Open(str(repo_root / "sample_stages" / "head" / "head.usdc"))
     teeth = stage.GetPrimAtPath("/Head/Geom/UpperTeeth")
     index = read_landmarks(teeth)[INCISOR_EDGE]
     points = teeth.GetAttribute("points").Get()

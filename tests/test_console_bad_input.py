@@ -111,8 +111,8 @@ def test_when_demo_gets_bad_render_options_then_no_step_runs(tmp_path, capsys):
 
 def test_when_measure_is_asked_for_frames_outside_the_shot_then_it_refuses(repo_root, capsys):
     shot = repo_root / "sample_stages" / "shots" / "affluence" / "shot.usda"
-    if not (repo_root / "sample_stages" / "head" / "head.usda").is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+    if not (repo_root / "sample_stages" / "head" / "head.usdc").is_file():
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     assert main(["measure", str(shot), "--frames", "1-5"]) == 1
     _one_error(capsys, "measure", "frame 1 is outside the shot", "1001-")
     assert capsys.readouterr().out == ""

@@ -57,9 +57,9 @@ def _utterance():
 
 @pytest.fixture(scope="module")
 def posed(tmp_path_factory, repo_root):
-    head = repo_root / "sample_stages" / "head" / "head.usda"
+    head = repo_root / "sample_stages" / "head" / "head.usdc"
     if not head.is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     utterance, where = _utterance()
     tracks = generate(utterance, fps=FPS)
     shot = write_shot(tracks, tmp_path_factory.mktemp("contacts") / "shot.usda", head=head).shot

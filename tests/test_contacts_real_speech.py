@@ -32,9 +32,9 @@ def _gentle_phones(shared_data):
 
 @pytest.fixture(scope="module")
 def harvard(shared_data, repo_root, tmp_path_factory):
-    head = repo_root / "sample_stages" / "head" / "head.usda"
+    head = repo_root / "sample_stages" / "head" / "head.usdc"
     if not head.is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     audio = read_audio(shared_data / "audio" / "harvard-sentences-list30.16k.wav")
     text = (shared_data / "audio" / "harvard-sentences-list30.txt").read_text()
     result = align(audio, text)

@@ -175,7 +175,7 @@ def test_the_evaluation_lists_skipped_recordings_on_one_line_each(tmp_path, caps
 
 def test_audio_that_will_not_align_is_skipped_with_the_aligners_reason(tmp_path, repo_root):
     _recording(tmp_path / "mocha-timit")  # silence where the words should be
-    report = real_lips.evaluate(repo_root / "sample_stages" / "head" / "head.usda",
+    report = real_lips.evaluate(repo_root / "sample_stages" / "head" / "head.usdc",
                                 tmp_path / "work", data=tmp_path)
     assert report["recordings"] == []
     (skipped,) = report["skipped"]
@@ -207,7 +207,7 @@ def test_the_targets_judge_r_lag_and_every_closure():
 @pytest.fixture(scope="module")
 def evaluated(shared_data, repo_root, tmp_path_factory):
     folder = tmp_path_factory.mktemp("real-lips")
-    report = real_lips.evaluate(repo_root / "sample_stages" / "head" / "head.usda", folder,
+    report = real_lips.evaluate(repo_root / "sample_stages" / "head" / "head.usdc", folder,
                                 data=shared_data / "ema", plots=folder)
     return report, folder
 

@@ -12,7 +12,7 @@ from diviseme.console import main as cli
 from diviseme.usd.validate import rules
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAD = ROOT / "sample_stages" / "head" / "head.usda"
+HEAD = ROOT / "sample_stages" / "head" / "head.usdc"
 LINE = ROOT / "sample_stages" / "shots" / "affluence" / "input.json"
 FACE = "/Head/Geom/Face"
 SHOT_FACE = "/World" + FACE  # where the shot places the head

@@ -15,7 +15,7 @@ from diviseme.database import default_database
 from diviseme.heads.landmarks import MAX_POINTS
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAD = ROOT / "sample_stages" / "head" / "head.usda"
+HEAD = ROOT / "sample_stages" / "head" / "head.usdc"
 LINE = ROOT / "sample_stages" / "shots" / "affluence" / "input.json"
 FACE = "/Head/Geom/Face"
 SHAPE = FACE + "/au01_roundedTeethClose"

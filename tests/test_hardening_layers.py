@@ -16,7 +16,7 @@ from diviseme.console import main as cli
 from diviseme.usd.layer_guard import MAX_NESTING, text_nesting
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAD = ROOT / "sample_stages" / "head" / "head.usda"
+HEAD = ROOT / "sample_stages" / "head" / "head.usdc"
 LINE = ROOT / "sample_stages" / "shots" / "affluence" / "input.json"
 DEPTH = 20_000  # USD's validators crashed at this depth (exit 139); its parser at 100,000
 FIFO_SAYS = "is a FIFO (named pipe), not a regular file; diviseme reads inputs only from " \
@@ -89,7 +89,9 @@ def test_when_strings_hold_closing_brackets_then_the_nesting_beyond_them_still_c
     path.write_text('#usda 1.0\n(\n    doc = "' + "}" * 5000 + '"\n)\n'
                     + "def \"A\" {\n" * 3000 + "}\n" * 3000)
     assert text_nesting(path)[0] == 3000
-    assert text_nesting(HEAD)[0] < 20  # the sample head nests a few levels
+    text = tmp_path / "head.usda"  # the sample head is a crate: read as text, it
+    assert Sdf.Layer.FindOrOpen(str(HEAD)).Export(str(text))  # nests a few levels
+    assert text_nesting(text)[0] < 20
 
 
 def test_when_nesting_is_refused_then_a_good_layer_still_validates(tmp_path, capsys):

@@ -73,7 +73,7 @@ def test_when_the_head_already_names_its_shapes_as_aus_then_baking_is_refused(re
     mapping.write_text('{"schema": "diviseme.Mapping.1", "name": "m", "action_units": {'
                        + ", ".join(f'"{au}": {{"shapes": {{"{au}": 1.0}}}}'
                                    for au in default_database().au_names) + "}}")
-    assert cli(["head", "bake", str(repo_root / "sample_stages/head/head.usda"), "--mapping",
+    assert cli(["head", "bake", str(repo_root / "sample_stages/head/head.usdc"), "--mapping",
                 str(mapping), "-o", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "needs no baking" in err[0] and not out.exists()

@@ -15,7 +15,7 @@ from diviseme.usd.binding import bind_head
 from diviseme.usd.schema import read_landmarks
 
 REPO = Path(__file__).resolve().parent.parent
-SAMPLE_HEAD = REPO / "sample_stages" / "head" / "head.usda"
+SAMPLE_HEAD = REPO / "sample_stages" / "head" / "head.usdc"
 MOUTH_MESHES = ("/Head/Geom/Face", "/Head/Geom/GumsTongue", "/Head/Geom/UpperTeeth",
                 "/Head/Geom/LowerTeeth")
 

@@ -23,7 +23,7 @@ def committed(repo_root):
 
 @pytest.fixture(scope="module")
 def head(committed) -> Usd.Stage:
-    return Usd.Stage.Open(str(committed / "head.usda"))
+    return Usd.Stage.Open(str(committed / "head.usdc"))
 
 
 def _border_edges(mesh: UsdGeom.Mesh) -> int:
@@ -74,13 +74,13 @@ def _same_within_rounding(fresh, committed) -> None:
 def test_when_the_head_is_rebuilt_from_ict_then_it_equals_the_committed_one(
         shared_data, committed, tmp_path):
     ict = ict_path(shared_data, ICT / "ict-arkit-parts.usdc").parent
-    assert cli(["head", "--from-ict", str(ict), "-o", str(tmp_path / "head.usda"), "-q"]) == 0
+    assert cli(["head", "--from-ict", str(ict), "-o", str(tmp_path / "head.usdc"), "-q"]) == 0
     built = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
-    assert [str(p) for p in built] == ["LICENSE.ICT-FaceKit.txt", "head.usda",
+    assert [str(p) for p in built] == ["LICENSE.ICT-FaceKit.txt", "head.usdc",
                                        "textures/ict_iris.png", "textures/ict_mouth.jpg",
                                        "textures/ict_skin.jpg"]
-    if (tmp_path / "head.usda").read_bytes() != (committed / "head.usda").read_bytes():
-        _same_within_rounding(tmp_path / "head.usda", committed / "head.usda")
+    if (tmp_path / "head.usdc").read_bytes() != (committed / "head.usdc").read_bytes():
+        _same_within_rounding(tmp_path / "head.usdc", committed / "head.usdc")
     for rel in built[:1] + built[2:]:
         assert (tmp_path / rel).read_bytes() == (committed / rel).read_bytes(), rel
 
@@ -144,7 +144,7 @@ def test_when_the_head_nods_then_the_neck_bends_and_the_skull_turns_whole(commit
     from pxr import Gf, Vt
 
     layer = Sdf.Layer.CreateNew(str(tmp_path / "nod.usda"))
-    layer.subLayerPaths.append(str(committed / "head.usda"))
+    layer.subLayerPaths.append(str(committed / "head.usdc"))
     stage = Usd.Stage.Open(layer)
     anim = UsdSkel.Animation.Define(stage, "/Head/Nod")
     skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/Head/Skel"))

@@ -65,7 +65,7 @@ def test_when_ict_facekit_is_searched_then_every_landmark_is_within_2_mm_of_the_
 
 
 def test_when_the_sample_head_is_searched_then_its_own_mouth_landmarks_are_found(repo_root):
-    stage, found = _found(repo_root / "sample_stages/head/head.usda", mapping=None)
+    stage, found = _found(repo_root / "sample_stages/head/head.usdc", mapping=None)
     own = read_landmarks(stage.GetPrimAtPath("/Head/Geom/Face"))
     for name in ("upperLipCenter", "lowerLipCenter", "mouthCornerLeft", "mouthCornerRight",
                  "noseTip"):

@@ -128,7 +128,7 @@ def test_on_the_sample_shot_the_vowel_targets_come_from_the_heads_own_aus(repo_r
     from diviseme.measure.mouth import measure_stage
 
     shot = repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda"
-    if not (repo_root / "sample_stages" / "head" / "head.usda").is_file():
+    if not (repo_root / "sample_stages" / "head" / "head.usdc").is_file():
         pytest.skip("the sample head is not built yet")
     m = measure_stage(shot, frames=[1001])
     # au09 at 0.85 opens the lips widest, au07 (rounded, "Both") least
@@ -142,7 +142,7 @@ def test_on_the_sample_shot_the_vowel_targets_come_from_the_heads_own_aus(repo_r
 def test_measure_check_reports_a_relational_departure_with_the_larger_neighbour(repo_root,
                                                                                 tmp_path, capsys):
     shot = repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda"
-    if not (repo_root / "sample_stages" / "head" / "head.usda").is_file():
+    if not (repo_root / "sample_stages" / "head" / "head.usdc").is_file():
         pytest.skip("the sample head is not built yet")
     # /t/ of "...O: t S i:..." (4.02 mm at its centre) judged as if it had to be the widest
     # of its consonants, with no tolerance: /S/ opens to 4.17 mm at frame 1031

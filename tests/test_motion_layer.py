@@ -26,9 +26,9 @@ ANIM = "/World/Head/Skel/SpeechAnim"
 
 @pytest.fixture(scope="module")
 def sample_head(repo_root):
-    head = repo_root / "sample_stages" / "head" / "head.usda"
+    head = repo_root / "sample_stages" / "head" / "head.usdc"
     if not head.is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     return head
 
 

@@ -138,9 +138,9 @@ def test_when_compare_gets_an_emotion_without_motion_then_one_line_and_no_pictur
 
 @pytest.fixture(scope="module")
 def sample_head(repo_root):
-    head = repo_root / "sample_stages" / "head" / "head.usda"
+    head = repo_root / "sample_stages" / "head" / "head.usdc"
     if not head.is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     return head
 
 

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parent.parent
 SAMPLE = REPO / "sample_stages" / "shots" / "living-head" / "input.json"
-HEAD = REPO / "sample_stages" / "head" / "head.usda"
+HEAD = REPO / "sample_stages" / "head" / "head.usdc"
 GOLDEN = Path(__file__).resolve().parent / "golden" / "living-head.1030.exr"
 W, H, SPP = 64, 48, 8
 FRAME = 1030  # on the plateau of the tilt: the whole head rolled by max_angle

@@ -21,8 +21,8 @@ LAYERS = ("shot.usda", "shot.anim.usda")
 @pytest.fixture(scope="module")
 def samples_root(repo_root):
     root = repo_root / "sample_stages"
-    if not (root / "head" / "head.usda").is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+    if not (root / "head" / "head.usdc").is_file():
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     return root
 
 
@@ -65,7 +65,7 @@ def test_when_generate_gets_a_samples_settings_as_flags_then_its_layers_are_the_
     for sample in find_samples(samples_root):
         out = tmp_path / "shots" / sample.name
         argv = ["generate", str(sample.input), "-o", str(out / "shot.usda"), "-q",
-                "--head", str(tmp_path / "head" / "head.usda"), *_flags(sample.settings)]
+                "--head", str(tmp_path / "head" / "head.usdc"), *_flags(sample.settings)]
         assert diviseme(argv) == 0
         differ += [f"{sample.name}/{n}" for n in _same(out, sample.folder)]
     assert differ == []
@@ -83,7 +83,7 @@ def test_when_a_manifest_holds_the_samples_then_batch_writes_the_committed_layer
                     "emotion", "seed", "dynamics"])
         for s in samples:
             h = s.settings.living_head
-            w.writerow([s.name, s.input, tmp_path / "head" / "head.usda", s.method,
+            w.writerow([s.name, s.input, tmp_path / "head" / "head.usdc", s.method,
                         s.settings.fps, s.settings.start_frame, h.enabled, h.emotion or "",
                         h.seed, s.settings.dynamics])
     report = run_batch(read_manifest(manifest), tmp_path / "shots", jobs=1)
@@ -94,7 +94,7 @@ def test_when_a_manifest_holds_the_samples_then_batch_writes_the_committed_layer
 def test_when_a_row_sets_every_living_head_setting_then_it_equals_the_command_line(
         tmp_path, repo_root, samples_root):
     shutil.copytree(samples_root / "head", tmp_path / "head")  # with blink, brow and neck
-    head = tmp_path / "head" / "head.usda"
+    head = tmp_path / "head" / "head.usdc"
     data = repo_root / "plugin" / "data"
     line = repo_root / "sample_stages" / "batch" / "lines" / "hello.json"
     marks = tmp_path / "marks.json"

@@ -23,9 +23,9 @@ DEMO = "Philip thought she was too happy to leave."
 
 @pytest.fixture(scope="module")
 def head(repo_root):
-    path = repo_root / "sample_stages" / "head" / "head.usda"
+    path = repo_root / "sample_stages" / "head" / "head.usdc"
     if not path.is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     return path
 
 

@@ -28,7 +28,7 @@ def _frame_of(speech, symbol: str) -> int:
 
 @pytest.fixture(scope="module")
 def sample():
-    if not SHOT.is_file() or not (REPO / "sample_stages" / "head" / "head.usda").is_file():
+    if not SHOT.is_file() or not (REPO / "sample_stages" / "head" / "head.usdc").is_file():
         pytest.skip("sample head or shot not built yet (diviseme samples sample_stages)")
     from diviseme.render.review import read_speech
 

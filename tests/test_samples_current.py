@@ -40,7 +40,7 @@ def test_when_regenerated_onto_any_head_then_every_shot_composes(tmp_path, sampl
     pytest.importorskip("diviseme.methods.cohen_massaro")
     _copy_inputs(samples_root, tmp_path)
     (tmp_path / "head").mkdir()
-    au_head(tmp_path / "head" / "head.usda")
+    au_head(tmp_path / "head" / "head.usdc")
     assert diviseme(["samples", str(tmp_path), "-q"]) == 0
     for name in REQUIRED:
         stage = Usd.Stage.Open(str(tmp_path / "shots" / name / "shot.usda"))
@@ -51,8 +51,8 @@ def test_when_regenerated_onto_any_head_then_every_shot_composes(tmp_path, sampl
 
 def test_when_regenerated_then_the_committed_shots_are_byte_identical(tmp_path, samples_root):
     head = samples_root / "head"
-    if not (head / "head.usda").is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+    if not (head / "head.usdc").is_file():
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     (tmp_path / "head").symlink_to(head, target_is_directory=True)  # same relative place
     assert diviseme(["samples", str(samples_root), "--out", str(tmp_path), "-q"]) == 0
     stale = []

@@ -20,7 +20,7 @@ def test_the_sample_stages_are_there():
             "shots/all-visemes/shot.usda", "shots/affluence-cohen-massaro/shot.usda"} <= names
 
 
-@pytest.mark.skipif(not (REPO / "sample_stages" / "head" / "head.usda").is_file(),
+@pytest.mark.skipif(not (REPO / "sample_stages" / "head" / "head.usdc").is_file(),
                     reason="the sample head is not built yet")
 def test_when_every_sample_stage_is_validated_then_there_are_no_errors():
     run = subprocess.run([sys.executable, "-m", "diviseme.console", "validate", "--json",

@@ -126,9 +126,9 @@ def test_the_cli_prints_a_table_by_default(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def sample_head(repo_root):
-    path = repo_root / "sample_stages" / "head" / "head.usda"
+    path = repo_root / "sample_stages" / "head" / "head.usdc"
     if not path.is_file():
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     return path
 
 

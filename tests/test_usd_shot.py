@@ -205,9 +205,9 @@ def test_when_diviseme_head_is_set_then_it_is_the_default_head(tmp_path, head, m
 
 def test_the_default_head_is_found_next_to_the_package_in_a_checkout(repo_root, monkeypatch):
     monkeypatch.delenv(shot_module.HEAD_ENV, raising=False)
-    expected = repo_root / "sample_stages" / "head" / "head.usda"
+    expected = repo_root / "sample_stages" / "head" / "head.usdc"
     if not expected.is_file():
         with pytest.raises(StageError, match="--head"):
             default_head()
-        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usda)")
+        pytest.skip("the sample head is not built yet (diviseme head -o sample_stages/head/head.usdc)")
     assert default_head() == expected

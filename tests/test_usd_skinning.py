@@ -136,7 +136,7 @@ def test_smooth_normals_of_a_flat_square_point_up():
 
 def test_when_the_sample_shot_is_baked_then_every_mesh_matches(repo_root):
     shot = repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda"
-    if not shot.is_file() or not (repo_root / "sample_stages" / "head" / "head.usda").is_file():
+    if not shot.is_file() or not (repo_root / "sample_stages" / "head" / "head.usdc").is_file():
         pytest.skip("sample head or shot not built yet (diviseme samples sample_stages)")
     from pxr import Gf
 

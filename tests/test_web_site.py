@@ -138,7 +138,7 @@ def test_when_the_input_is_not_a_shot_with_sound_then_one_line_says_why_and_noth
     headless.mkdir()
     for p in (repo_root / "sample_stages/shots/affluence").glob("shot*.usda"):
         (headless / p.name).write_text(p.read_text().replace("@diviseme_sample_head.usda@", "@./gone.usda@"))
-    shot = {"head": repo_root / "sample_stages/head/head.usda", "headless": headless / "shot.usda",
+    shot = {"head": repo_root / "sample_stages/head/head.usdc", "headless": headless / "shot.usda",
             "silent": repo_root / "sample_stages/shots/affluence/shot.usda",
             "text": repo_root / "README.md", "missing": tmp_path / "none.usda"}[case]
     out = tmp_path / "out" / "site"

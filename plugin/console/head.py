@@ -22,7 +22,7 @@ landmarks; by default the 13 AUs are baked from plugin/data/candide_mapping.json
 the generator drives the head directly (--no-bake-mapping leaves them out).
 
 examples:
-  diviseme head --from-ict ../shared/data/heads/ict-facekit -o sample_stages/head/head.usda
+  diviseme head --from-ict ../shared/data/heads/ict-facekit -o sample_stages/head/head.usdc
   diviseme head -o procedural/head.usda
   diviseme head --from-candide candide3.wfm -o candide.usda --shape-units
 """

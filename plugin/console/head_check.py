@@ -7,7 +7,7 @@ other diviseme validators that apply to a head. Each finding is printed with its
 path and advice. Exit status 1 if there is any error, else 0 (warnings alone pass).
 
 examples:
-  diviseme head check sample_stages/head/head.usda
+  diviseme head check sample_stages/head/head.usdc
   diviseme head check avatar.usdc --mapping arkit
   diviseme head check avatar.usdc --mapping arkit --json
 """

@@ -185,11 +185,13 @@ def define_head(
             for idx, off in [sh.offsets.get(name, (None, None))]
             if idx is not None
         ]
+        # The mesh's extent is exactly its rest points' (as stored: validators recompute it);
+        # the bounds its shapes sweep go into the model's extentsHint below.
+        rest = rounded(part.points).astype(np.float32)
+        extent = np.stack([rest.min(0), rest.max(0)])
         allp = np.concatenate(moved)
-        extent = np.stack([allp.min(0), allp.max(0)])
-        extent = np.stack([np.floor(extent[0] * 1e3) / 1e3, np.ceil(extent[1] * 1e3) / 1e3])
-        lo_all.append(extent[0])
-        hi_all.append(extent[1])
+        lo_all.append(np.floor(allp.min(0) * 1e3) / 1e3)
+        hi_all.append(np.ceil(allp.max(0) * 1e3) / 1e3)
         mesh = _define_mesh(stage, part, skel, skins[name], extent)
         if name in materials:
             UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(materials[name])

@@ -15,10 +15,12 @@ WORLD = Sdf.Path("/World")
 #: The bundled head's identifier: a search-path asset path (no ./ or ../), resolved by USD's
 #: default resolver through the folder ``add_search_path`` (and ``diviseme env``) adds.
 SAMPLE_HEAD_ID = "diviseme_sample_head.usda"
+#: The bundled head's own file beside it: a crate layer (its arrays are large).
+SAMPLE_HEAD_FILE = "head.usdc"
 SEARCH_VARIABLE = "PXR_AR_DEFAULT_SEARCH_PATH"
 HEAD_COPY_FOLDER = "head"
 
-__all__ = ["WORLD", "SAMPLE_HEAD_ID", "sample_head_folder", "add_search_path",
+__all__ = ["WORLD", "SAMPLE_HEAD_ID", "SAMPLE_HEAD_FILE", "sample_head_folder", "add_search_path",
            "character_path", "copy_head", "head_asset", "author_character", "file_hash"]
 
 
@@ -104,14 +106,15 @@ def head_asset(head_path: str | os.PathLike, shot_folder: str | os.PathLike) -> 
     bundled = sample_head_folder()
     if bundled is not None and head_path.parent.is_dir() \
             and os.path.samefile(head_path.parent, bundled) \
-            and head_path.name in ("head.usda", SAMPLE_HEAD_ID):
+            and head_path.name in (SAMPLE_HEAD_FILE, SAMPLE_HEAD_ID):
         return SAMPLE_HEAD_ID
     return relative_asset(head_path, shot_folder)
 
 
 def author_character(layer: Sdf.Layer, character: Sdf.Path, asset: str,
                      head_prim: Sdf.Path) -> None:
-    """/World and the folders to ``character`` as Xforms; the character references the head.
+    """/World (an assembly) and the folders to ``character`` (groups) as Xforms; the
+    character references the head (a component).
 
     A reference, not a sublayer: the head's prim tree lands at ``character``, beside any
     other character of the shot.
@@ -122,6 +125,8 @@ def author_character(layer: Sdf.Layer, character: Sdf.Path, asset: str,
             parent = layer.pseudoRoot if prefix.IsRootPrimPath() \
                 else layer.GetPrimAtPath(prefix.GetParentPath())
             spec = Sdf.PrimSpec(parent, prefix.name, Sdf.SpecifierDef, "Xform")
+        if not spec.HasInfo("kind"):  # a component may sit only under assemblies and groups
+            spec.SetInfo("kind", "assembly" if prefix.IsRootPrimPath() else "group")
     parent = layer.GetPrimAtPath(character.GetParentPath())
     spec = Sdf.PrimSpec(parent, character.name, Sdf.SpecifierDef)
     spec.referenceList.prependedItems.append(Sdf.Reference(asset, head_prim))

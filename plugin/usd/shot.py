@@ -20,7 +20,14 @@ from .asset_paths import relative_asset
 from .binding import bind_head, used_action_units
 from .mapping import Mapping
 from .open_stage import open_stage
-from .placement import WORLD, author_character, character_path, copy_head, head_asset
+from .placement import (
+    SAMPLE_HEAD_FILE,
+    WORLD,
+    author_character,
+    character_path,
+    copy_head,
+    head_asset,
+)
 from .schema import LANDMARK_INDICES, LANDMARK_NAMES, MOUTH_PART_LANDMARKS
 from .validate.gate import refuse_unusable
 
@@ -51,14 +58,14 @@ class ShotPaths:
 def default_head() -> Path:
     """The bundled sample head: $DIVISEME_HEAD, the checkout's sample_stages, or package data.
 
-    An editable install (and a checkout on sys.path) finds ``sample_stages/head/head.usda``
-    next to the package folder; a wheel carries it as ``diviseme/sample_head/head.usda``.
+    An editable install (and a checkout on sys.path) finds ``sample_stages/head/head.usdc``
+    next to the package folder; a wheel carries it as ``diviseme/sample_head/head.usdc``.
     """
     import diviseme
 
     package = Path(diviseme.__file__).resolve().parent
-    candidates = [package.parent / "sample_stages" / "head" / "head.usda",
-                  package / "sample_head" / "head.usda"]
+    candidates = [package.parent / "sample_stages" / "head" / SAMPLE_HEAD_FILE,
+                  package / "sample_head" / SAMPLE_HEAD_FILE]
     if os.environ.get(HEAD_ENV):
         candidates.insert(0, Path(os.environ[HEAD_ENV]))
     for path in candidates:
@@ -66,7 +73,7 @@ def default_head() -> Path:
             return path
     raise StageError("the sample head is not installed (looked in "
                      + ", ".join(str(c) for c in candidates)
-                     + "); give --head HEAD.usda, or build one with 'diviseme head -o head.usda'")
+                     + "); give --head HEAD.usdc, or build one with 'diviseme head -o head.usdc'")
 
 
 def anim_path_for(shot: str | os.PathLike) -> Path:
