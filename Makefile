@@ -6,8 +6,10 @@ OUT    ?= out/demo
 # Blender as a Python module (PyPI bpy 4.5 LTS) needs Python 3.11 exactly, in its own venv
 BLENDER_PYTHON ?= python3.11
 BVENV  := .venv-blender
+# NVIDIA's Omniverse Asset Validator brings its own usd-core: it lives in a venv of its own
+OAV    := .venv-oav
 
-.PHONY: setup system-deps old-llvm demo test test-fast bench lint samples interop clean web browser-deps
+.PHONY: setup system-deps old-llvm demo test test-fast bench lint samples interop clean web browser-deps asset-validator
 
 $(VENV)/.stamp: pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
@@ -65,7 +67,16 @@ web: plugin/web/player/index.html
 demo: setup
 	$(VENV)/bin/diviseme demo -o $(OUT)
 
-test: setup browser-deps old-llvm
+# tests/test_asset_validator.py runs its default rules on the bundled head and a shot; it
+# skips, saying why, where the venv cannot be built (no network)
+$(OAV)/.stamp:
+	@($(PYTHON) -m venv $(OAV) && $(OAV)/bin/python -m pip install --quiet \
+	  "omniverse-asset-validator[usd,numpy]==1.18.*" && touch $@) \
+	  || echo "warning: the Omniverse Asset Validator could not be installed; its test will skip"
+
+asset-validator: $(OAV)/.stamp
+
+test: setup browser-deps old-llvm asset-validator
 	@if command -v npm >/dev/null; then $(MAKE) --no-print-directory web; fi
 	$(PY) -m ruff check .
 	$(PY) -m pytest -q
@@ -98,4 +109,4 @@ interop: setup $(BVENV)/.stamp
 	eval "$$($(VENV)/bin/diviseme env)" && $(BVENV)/bin/python interop/blender_check.py out/interop
 
 clean:
-	rm -rf $(VENV) $(BVENV) out build *.egg-info .pytest_cache .ruff_cache web/node_modules plugin/web/player
+	rm -rf $(VENV) $(BVENV) $(OAV) out build *.egg-info .pytest_cache .ruff_cache web/node_modules plugin/web/player

@@ -6,6 +6,7 @@ import json
 
 import pytest
 from batch_fixtures import phoneme_manifest, tiny_head, tree
+from pxr import Sdf
 
 from diviseme.batch.manifest import read_manifest
 from diviseme.batch.row import Options
@@ -29,8 +30,8 @@ def test_when_batch_runs_then_each_row_gets_its_layers_and_a_report(tmp_path, ma
     assert [r["status"] for r in report.rows] == ["ok"] * 5
     for n in range(5):
         folder = out / f"line_{n:04d}"
-        assert sorted(p.name for p in folder.iterdir()) == ["row.json", "shot.anim.usda", "shot.usda"]
-        text = (folder / "shot.anim.usda").read_text()
+        assert sorted(p.name for p in folder.iterdir()) == ["row.json", "shot.anim.usdc", "shot.usda"]
+        text = Sdf.Layer.OpenAsAnonymous(str(folder / "shot.anim.usdc")).ExportToString()
         assert "SpeechAnim" in text and "blendShapeWeights.timeSamples" in text
     doc = json.loads((out / "report.json").read_text())
     assert doc["schema"] == "diviseme.BatchReport.1"
@@ -73,10 +74,10 @@ def test_when_a_setting_changes_then_the_row_is_rebuilt(tmp_path, manifest):
 def test_when_an_output_is_deleted_then_its_row_is_rebuilt(tmp_path, manifest):
     out = tmp_path / "out"
     run_batch(read_manifest(manifest), out, jobs=1)
-    (out / "line_0002" / "shot.anim.usda").unlink()
+    (out / "line_0002" / "shot.anim.usdc").unlink()
     report = run_batch(read_manifest(manifest), out, jobs=1)
     assert [r["id"] for r in report.rows if r["status"] == "ok"] == ["line_0002"]
-    assert (out / "line_0002" / "shot.anim.usda").is_file()
+    assert (out / "line_0002" / "shot.anim.usdc").is_file()
 
 
 def test_when_run_twice_into_two_folders_then_layers_are_byte_identical(tmp_path, manifest):
@@ -85,8 +86,8 @@ def test_when_run_twice_into_two_folders_then_layers_are_byte_identical(tmp_path
     assert a.failed == b.failed == 0
     first, second = tree(tmp_path / "a"), tree(tmp_path / "b")
     assert first == second
-    layer = first["line_0000/shot.anim.usda"].decode()
-    assert str(tmp_path) not in layer and "/tmp" not in layer
+    layer = first["line_0000/shot.anim.usdc"]  # a crate keeps its strings as they are
+    assert str(tmp_path).encode() not in layer and b"/tmp" not in layer
 
 
 def test_when_one_row_fails_then_the_others_finish_and_the_exit_code_says_so(tmp_path, head,

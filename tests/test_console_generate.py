@@ -47,7 +47,33 @@ def test_when_generating_then_the_shot_and_its_layer_are_written(tmp_path, utter
     stage = Usd.Stage.Open(str(out))
     assert stage.GetPrimAtPath("/World/Head/Skel/SpeechAnim").GetAttribute(
         "blendShapeWeights").GetNumTimeSamples() == 25
-    assert (out.parent / "shot.anim.usda").is_file()
+    assert (out.parent / "shot.anim.usdc").is_file()
+
+
+def test_when_usda_is_asked_then_every_layer_written_is_text_and_the_weights_agree(
+        tmp_path, utterance):
+    head = au_head(tmp_path / "head.usda")
+    text, crate = tmp_path / "text" / "shot.usda", tmp_path / "crate" / "shot.usda"
+    assert diviseme(["generate", str(utterance), "--head", str(head), "-o", str(text),
+                     "--layer-format", "usda", "-q"]) == 0
+    assert diviseme(["generate", str(utterance), "--head", str(head), "-o", str(crate), "-q"]) == 0
+    assert _files(text.parent) == ["shot.anim.usda", "shot.usda"]
+    assert (text.parent / "shot.anim.usda").read_bytes().startswith(b"#usda 1.0")
+    assert (crate.parent / "shot.anim.usdc").read_bytes().startswith(b"PXR-USDC")
+    stages = [Usd.Stage.Open(str(s)) for s in (text, crate)]
+    weights = [s.GetPrimAtPath("/World/Head/Skel/SpeechAnim").GetAttribute("blendShapeWeights")
+               for s in stages]
+    assert weights[0].GetTimeSamples() == weights[1].GetTimeSamples()
+    assert list(weights[0].Get(1010)) == list(weights[1].Get(1010))
+    assert max(weights[0].Get(1010)) > 0.1  # a frame where the mouth moves
+
+
+def test_when_the_layer_format_is_unknown_then_refused_naming_the_choices(utterance, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        diviseme(["generate", str(utterance), "-o", "shot.usda", "--layer-format", "abc"])
+    assert exit_.value.code == 2
+    assert "--layer-format: invalid choice: 'abc' (choose from 'usdc', 'usda')" in \
+        capsys.readouterr().err
 
 
 def test_when_options_are_given_then_they_reach_the_layers(tmp_path, utterance, capsys):

@@ -154,15 +154,15 @@ def test_when_the_head_under_a_shot_breaks_then_measure_refuses_the_shot(shot, c
 
 @pytest.mark.parametrize("command", [["measure"], ["render", "--frames", "1001"]])
 def test_when_the_animation_layer_is_missing_then_the_shot_is_refused_naming_it(shot, command, capsys):
-    (shot.parent / "shot.anim.usda").unlink()
+    (shot.parent / "shot.anim.usdc").unlink()
     argv = [command[0], str(shot), *command[1:]]
     if command[0] == "render":
         argv += ["-o", str(shot.parent / "renders")]
     assert cli(argv) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    said = {"measure": f"the stage does not compose: cannot open {shot.parent / 'shot.anim.usda'} "
+    said = {"measure": f"the stage does not compose: cannot open {shot.parent / 'shot.anim.usdc'} "
                        "(InvalidSublayerPath); without it the animation or the head is missing",
-            "render": "cannot load its sublayer ./shot.anim.usda; the shot is incomplete without it"}
+            "render": "cannot load its sublayer ./shot.anim.usdc; the shot is incomplete without it"}
     assert err == [f"diviseme {command[0]}: error: {shot}: {said[command[0]]}"]
     assert not (shot.parent / "renders").exists()
 
@@ -176,10 +176,10 @@ def test_when_the_head_asset_is_missing_then_measure_names_the_layer_not_landmar
 
 
 def test_when_a_layer_is_missing_then_layers_compose_reports_it(shot):
-    (shot.parent / "shot.anim.usda").unlink()
+    (shot.parent / "shot.anim.usdc").unlink()
     found = validator_errors(Usd.Stage.Open(str(shot)), "diviseme:LayersCompose")
     assert [f[0] for f in found] == ["DoesNotCompose"]
-    assert f"cannot open {shot.parent / 'shot.anim.usda'} (InvalidSublayerPath)" in found[0][2]
+    assert f"cannot open {shot.parent / 'shot.anim.usdc'} (InvalidSublayerPath)" in found[0][2]
 
 
 def test_when_a_joint_index_breaks_under_a_shot_then_render_refuses_it_writing_nothing(shot, capsys):

@@ -51,7 +51,7 @@ def test_when_the_disk_is_full_then_generate_names_the_layer_and_leaves_nothing(
     out = disk / "shot" / "shot.usda"
     assert cli(["generate", str(SAMPLE), "-o", str(out), "-q"]) == 1
     line = one_error(capsys, "generate")
-    assert line == (f"diviseme generate: error: {disk}/shot/shot.anim.usda: USD could not write the "
+    assert line == (f"diviseme generate: error: {disk}/shot/shot.anim.usdc: USD could not write the "
                     "layer: no space left on the device (ENOSPC)")
     assert everything(disk) == ["filler"]
 
@@ -75,7 +75,7 @@ def test_when_the_disk_fills_during_a_batch_then_rows_fail_by_name_and_the_last_
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
     assert err[-1] == f"diviseme batch: error: {disk}/out/report.json: no space left on the device (ENOSPC)"
-    assert (f"{disk}/out/world/shot.anim.usda: USD could not write the layer: no space left on "
+    assert (f"{disk}/out/world/shot.anim.usdc: USD could not write the layer: no space left on "
             "the device (ENOSPC)") in captured.err
     assert not [line for line in err if line.startswith(("Warning:", "Error", "Traceback"))]
     names = everything(disk / "out")

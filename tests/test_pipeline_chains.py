@@ -9,13 +9,14 @@ from pathlib import Path
 
 import pytest
 from batch_fixtures import tiny_head
+from pxr import Sdf
 
 from diviseme.batch.manifest import read_manifest
 from diviseme.batch.runner import run_batch
 from diviseme.console import main as diviseme
 from diviseme.console.samples import find_samples
 
-LAYERS = ("shot.usda", "shot.anim.usda")
+LAYERS = ("shot.usda", "shot.anim.usdc")
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +47,6 @@ def _same(folder_a: Path, folder_b: Path, names=LAYERS) -> list[str]:
 
 def _unmade(path: Path) -> str:
     """The layer's text without its provenance (customLayerData)."""
-    from pxr import Sdf
-
     layer = Sdf.Layer.OpenAsAnonymous(str(path))
     layer.customLayerData = {}
     return layer.ExportToString()
@@ -55,7 +54,7 @@ def _unmade(path: Path) -> str:
 
 def _same_animation(folder_a: Path, folder_b: Path) -> bool:
     """The animation layers agree but for provenance (the inputs' WAVs differ in rate)."""
-    return _unmade(folder_a / "shot.anim.usda") == _unmade(folder_b / "shot.anim.usda")
+    return _unmade(folder_a / "shot.anim.usdc") == _unmade(folder_b / "shot.anim.usdc")
 
 
 def test_when_generate_gets_a_samples_settings_as_flags_then_its_layers_are_the_committed_ones(
@@ -120,7 +119,7 @@ def test_when_a_row_sets_every_living_head_setting_then_it_equals_the_command_li
     plain = tmp_path / "plain" / "line" / "shot.usda"  # the settings made a difference
     assert diviseme([*argv[:2], "-o", str(plain), *argv[4:11]]) == 0
     # the animation differs, and both layers' provenance records the other settings
-    assert _same(plain.parent, tmp_path / "cli" / "line") == ["shot.usda", "shot.anim.usda"]
+    assert _same(plain.parent, tmp_path / "cli" / "line") == ["shot.usda", "shot.anim.usdc"]
 
 
 @pytest.mark.slow
@@ -218,7 +217,7 @@ def test_when_the_rate_is_50_over_3_then_the_speech_data_reads_it_back_exactly(t
     assert speech.fps_ratio == Fraction(50, 3) and speech.frame_rate == Fraction(50, 3)
     assert stage_frame_rate(stage) == Fraction(50, 3)
     assert "int2 diviseme:speech:framesPerSecondRatio = (50, 3)" in \
-        (tmp_path / "shot.anim.usda").read_text()
+        Sdf.Layer.OpenAsAnonymous(str(tmp_path / "shot.anim.usdc")).ExportToString()
 
 
 @pytest.mark.slow

@@ -57,7 +57,7 @@ def test_when_regenerated_then_the_committed_shots_are_byte_identical(tmp_path, 
     assert diviseme(["samples", str(samples_root), "--out", str(tmp_path), "-q"]) == 0
     stale = []
     for sample in find_samples(samples_root):
-        for name in ("shot.usda", "shot.anim.usda"):
+        for name in ("shot.usda", "shot.anim.usdc"):
             fresh = tmp_path / "shots" / sample.name / name
             committed = sample.folder / name
             if not committed.is_file() or committed.read_bytes() != fresh.read_bytes():

@@ -95,11 +95,11 @@ def test_when_a_keyed_shot_is_retimed_then_its_curves_are_resampled_not_regenera
 def test_when_retime_meets_a_sample_a_frame_then_it_is_refused_and_the_layers_are_kept(
         tmp_path, capsys):
     shot = _make(tmp_path, "affluence", "frames")
-    before = [p.read_bytes() for p in (shot, shot.with_name("shot.anim.usda"))]
+    before = [p.read_bytes() for p in (shot, shot.with_name("shot.anim.usdc"))]
     assert diviseme(["retime", str(shot), "--fps", "25"]) == 1
     assert "only keys re-time exactly: make the shot with --keys landmarks" in \
         capsys.readouterr().err
-    assert [p.read_bytes() for p in (shot, shot.with_name("shot.anim.usda"))] == before
+    assert [p.read_bytes() for p in (shot, shot.with_name("shot.anim.usdc"))] == before
 
 
 @pytest.mark.parametrize("extra, reason", [

@@ -47,7 +47,7 @@ def test_when_no_prim_path_is_given_then_the_head_is_referenced_at_world_and_its
     paths = write_shot(tracks, tmp_path / "shot.usda")
     layer = Sdf.Layer.FindOrOpen(str(paths.shot))
     assert layer.defaultPrim == "World"
-    assert list(layer.subLayerPaths) == ["./shot.anim.usda"]  # the head is not a sublayer
+    assert list(layer.subLayerPaths) == ["./shot.anim.usdc"]  # the head is not a sublayer
     refs = layer.GetPrimAtPath("/World/Head").referenceList.prependedItems
     assert [(r.assetPath, r.primPath) for r in refs] == [(SAMPLE_HEAD_ID, Sdf.Path("/Head"))]
     stage = Usd.Stage.Open(str(paths.shot))
@@ -65,7 +65,7 @@ def test_when_two_characters_share_a_shot_then_each_speaks_its_own_line(tmp_path
     shot = tmp_path / "shot.usda"
     write_shot(tracks, shot, prim_path="/World/chars/ann")
     added = write_shot(other, shot, prim_path="/World/chars/bob", add_to=True)
-    assert added.anim == tmp_path / "shot.bob.anim.usda"
+    assert added.anim == tmp_path / "shot.bob.anim.usdc"
     stage = Usd.Stage.Open(str(shot))
     assert stage.GetPrimAtPath("/World/chars").GetTypeName() == "Xform"
     end = max(tracks.end_frame, other.end_frame)
@@ -100,7 +100,7 @@ def test_when_a_prim_path_collides_with_a_character_then_it_is_refused_and_the_s
         with pytest.raises(StageError, match="collides with /World/chars/ann"):
             write_shot(tracks, shot, prim_path=clash, add_to=True)
     assert shot.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.anim.usda", "shot.usda"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.anim.usdc", "shot.usda"]
 
 
 def test_when_adding_to_a_file_that_is_no_shot_then_it_is_refused(tmp_path, tracks):

@@ -53,7 +53,7 @@ def _posed_weights(stage_path, frame):
 
 def test_when_a_shot_is_written_then_usdskel_sees_the_weights_at_each_frame(tmp_path, head, tracks):
     paths = write_shot(tracks, tmp_path / "shots" / "a" / "shot.usda", head=head)
-    assert paths.anim == tmp_path / "shots" / "a" / "shot.anim.usda" and paths.anim.is_file()
+    assert paths.anim == tmp_path / "shots" / "a" / "shot.anim.usdc" and paths.anim.is_file()
     assert paths.mapping == "names"
     order, weights = _posed_weights(paths.shot, 1010)
     assert order == tracks.au_names
@@ -75,13 +75,13 @@ def test_when_a_shot_is_written_then_every_asset_path_is_relative(tmp_path, head
     audio = _wav(tmp_path / "assets" / "line.wav")
     paths = write_shot(tracks, tmp_path / "shots" / "a" / "shot.usda", head=head, audio=audio)
     layer = Sdf.Layer.FindOrOpen(str(paths.shot))
-    assert list(layer.subLayerPaths) == ["./shot.anim.usda"]
+    assert list(layer.subLayerPaths) == ["./shot.anim.usdc"]
     refs = layer.GetPrimAtPath("/World/Head").referenceList.prependedItems
     assert [r.assetPath for r in refs] == ["../../assets/head.usda"]
     audio_path = layer.GetAttributeAtPath("/World/Audio.filePath").default.path
     assert audio_path == "../../assets/line.wav"
-    text = paths.shot.read_text() + paths.anim.read_text()
-    assert str(tmp_path) not in text
+    text = paths.shot.read_bytes() + paths.anim.read_bytes()  # a crate keeps strings whole
+    assert str(tmp_path).encode() not in text
 
 
 def test_when_the_shot_folder_moves_then_it_still_composes(tmp_path, head, tracks):
@@ -188,9 +188,11 @@ def test_when_the_shots_are_written_then_usd_validators_find_nothing(tmp_path, t
     assert [e.GetMessage() for e in errors] == []
 
 
-def test_anim_path_sits_beside_the_shot_with_its_format():
-    assert anim_path_for("a/b/shot.usda").as_posix() == "a/b/shot.anim.usda"
+def test_when_no_format_is_asked_then_the_animation_layer_beside_the_shot_is_a_crate():
+    assert anim_path_for("a/b/shot.usda").as_posix() == "a/b/shot.anim.usdc"
     assert anim_path_for("shot.usdc").as_posix() == "shot.anim.usdc"
+    assert anim_path_for("a/shot.usda", "usda").as_posix() == "a/shot.anim.usda"
+    assert anim_path_for("a/shot.usda", "usda", "bob").as_posix() == "a/shot.bob.anim.usda"
 
 
 def test_relative_asset_is_dot_anchored(tmp_path):

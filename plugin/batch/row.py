@@ -22,7 +22,6 @@ from .manifest import Row
 RECORD = "row.json"
 RECORD_SCHEMA = "diviseme.BatchRow.1"
 SHOT = "shot.usda"
-LAYER = "shot.anim.usda"
 RENDERS = "renders"
 REVIEW = "review"
 
@@ -189,7 +188,7 @@ def _generate(row: Row, outdir: Path, final: Path, options: Options, gen_hash: s
     staging.mkdir(parents=True)
     try:
         shot = staging / SHOT
-        tracks = stages.make_shot(row, staging, shot, staging / LAYER).tracks
+        tracks = stages.make_shot(row, staging, shot).tracks
         if options.validate:
             stages.validate_shot(shot)
         record = {"schema": RECORD_SCHEMA, "id": row.id, "hash": gen_hash, "version": __version__,

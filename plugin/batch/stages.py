@@ -48,8 +48,9 @@ def hold_head(path: Path) -> None:
         _HELD[key] = (layer, stamp)
 
 
-def make_shot(row: Row, folder: Path, shot: Path, layer: Path):
-    """The row's shot and layer (and audio) in ``folder``: a pipeline.ShotResult.
+def make_shot(row: Row, folder: Path, shot: Path):
+    """The row's shot and layer (shot.anim.usdc, or .usda by its layer_format) and audio in
+    ``folder``: a pipeline.ShotResult.
 
     The shot carries its own copy of the row's audio (or its spoken WAV), so a row folder
     can be published as it stands.
@@ -64,7 +65,7 @@ def make_shot(row: Row, folder: Path, shot: Path, layer: Path):
         copy = folder / f"audio{Path(recording).suffix.lower()}"
         shutil.copyfile(recording, copy)
         settings = replace(settings, audio=str(copy))
-    return pipeline_shot(settings, shot, layer=layer, wav=folder / "audio.wav", where=row.where)
+    return pipeline_shot(settings, shot, wav=folder / "audio.wav", where=row.where)
 
 
 def validate_shot(shot: Path) -> None:

@@ -167,7 +167,11 @@ def add_writer_options(p: argparse.ArgumentParser, *, output_required: bool = Fa
     p.add_argument("--head", default=None, metavar="HEAD.usda",
                    help="UsdSkel head asset (default: the bundled sample head)")
     p.add_argument("--layer", default=None, metavar="ANIM",
-                   help="the animation layer to write (default: SHOT.anim.<ext> beside the shot)")
+                   help="the animation layer to write (default: SHOT.anim.usdc beside the shot)")
+    # not --format: generate's --format names the phoneme file's format
+    p.add_argument("--layer-format", choices=["usdc", "usda"], default="usdc",
+                   help="the animation layer's format when --layer is not given: usdc "
+                        "(crate, the default) or usda (text, every layer readable)")
     p.add_argument("--mapping", default=None, metavar="FILE",
                    help="AU -> blendshape mapping: a JSON file or a bundled name (arkit)")
     p.add_argument("--skel-root", default=None, metavar="PATH",

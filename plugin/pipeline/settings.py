@@ -18,6 +18,7 @@ from functools import cache
 
 from ..errors import InputError
 from ..framerate import parse_fps
+from ..usd.layer_format import LAYER_FORMATS
 
 SCHEMA = "diviseme.ShotSettings"
 VERSION = 1
@@ -89,6 +90,7 @@ class ShotSettings:
     prim_path: str | None = None  # where the head is placed; None: /World/<head's name>
     copy_head: bool = False  # copy the head's folder beside the shot and reference the copy
     keys: str = "frames"  # blendShapeWeights a sample a frame, or keys at the landmark times
+    layer_format: str = LAYER_FORMATS[0]  # the default animation layer's: crate, or usda text to read
     camera: bool = True
     audio: str | None = None  # sound file the shot plays; default: the source's own
     text: str = ""  # text stored with the speech; default: the source's own
@@ -104,6 +106,7 @@ class ShotSettings:
         _choice("source.kind", s.kind, SOURCE_KINDS)
         _choice("method", self.method, METHODS)
         _choice("keys", self.keys, ("frames", "landmarks"))
+        _choice("layer_format", self.layer_format, LAYER_FORMATS)
         if self.keys == "landmarks" and self.dynamics and self.method == "diviseme":
             raise InputError("keys at the landmarks stand for the paper's linear cross-fade, "
                              "which the dynamics smooth between them: add --no-dynamics "

@@ -150,7 +150,7 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
               add_to: bool = False) -> ShotResult:
     """Write the shot stage ``output`` (``add_to``: add a character to that existing shot) and its animation layer (and WAV, TextGrid) from ``settings``.
 
-    ``layer`` defaults to OUTPUT.anim.<ext>; a text source's WAV to OUTPUT.wav beside the
+    ``layer`` defaults to OUTPUT.anim.usdc (``settings.layer_format``); a text source's WAV to OUTPUT.wav beside the
     shot; ``alignment_file`` saves an audio source's alignment as a TextGrid. Every file is
     written atomically and nothing is left when any step fails. Status lines go to ``log``.
     """
@@ -183,6 +183,7 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
                           text=text, mapping=settings.mapping, camera=settings.camera,
                           skel_root=settings.skel_root, prim_path=settings.prim_path,
                           copy=settings.copy_head, add_to=add_to, keys=settings.keys,
+                          layer_format=settings.layer_format,
                           provenance=provenance(settings, audio_file))
 
     rate = None

@@ -18,6 +18,7 @@ from ..tracks import Tracks
 from .anim_layer import LAYER_SUFFIXES, build_anim_layer, export_to, set_timing
 from .asset_paths import relative_asset
 from .binding import bind_head, used_action_units
+from .layer_format import DEFAULT_LAYER_FORMAT, LAYER_FORMATS, anim_path_for
 from .mapping import Mapping
 from .open_stage import open_stage
 from .placement import (
@@ -74,12 +75,6 @@ def default_head() -> Path:
     raise StageError("the sample head is not installed (looked in "
                      + ", ".join(str(c) for c in candidates)
                      + "); give --head HEAD.usdc, or build one with 'diviseme head -o head.usdc'")
-
-
-def anim_path_for(shot: str | os.PathLike) -> Path:
-    """``shot.usda`` -> ``shot.anim.usda`` beside it (same format)."""
-    shot = Path(shot)
-    return shot.with_name(f"{shot.stem}.anim{shot.suffix}")
 
 
 GATE_MM = (36.0, 27.0)  # 4:3, the shape of the review renders (640x480, 320x240)
@@ -296,13 +291,14 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
                text: str = "", mapping: Mapping | str | os.PathLike | None = None,
                camera: bool = True, skel_root: str | None = None, prim_path: str | None = None,
                copy: bool = False, add_to: bool = False,
-               provenance: dict | None = None, keys: str = "frames") -> ShotPaths:
+               provenance: dict | None = None, keys: str = "frames",
+               layer_format: str = DEFAULT_LAYER_FORMAT) -> ShotPaths:
     """Write the animation layer and the shot stage that places the head at ``prim_path``.
 
     The shot's defaultPrim is /World; the head is referenced at ``prim_path`` (default
     /World/<head's prim name>), its animation layer's overs sit under it, the camera and
     audio under /World. ``add_to`` adds the character to the existing shot ``out_path``
-    (its animation layer then defaults to SHOT.<name>.anim.<ext>); ``copy`` copies the
+    (its animation layer then defaults to SHOT.<name>.anim.<layer_format>); ``copy`` copies the
     head's folder beside the shot. Both files are built in memory first and renamed into
     place together, so a failure leaves neither behind.
     """
@@ -317,9 +313,12 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
     refuse_unusable(head_stage, str(head_path))
     head_prim_name = _head_root_name(head_stage, skel_root)
     character = character_path(prim_path, head_prim_name, taken)
+    if layer_format not in LAYER_FORMATS:
+        raise StageError(f"layer format {layer_format!r}: use one of {', '.join(LAYER_FORMATS)}",
+                         str(shot))
     if add_to and layer is None:
-        layer = shot.with_name(f"{shot.stem}.{character.name}.anim{shot.suffix}")
-    anim = Path(layer) if layer is not None else anim_path_for(shot)
+        layer = anim_path_for(shot, layer_format, character.name)
+    anim = Path(layer) if layer is not None else anim_path_for(shot, layer_format)
     for path in (shot, anim):
         if path.suffix.lower() not in LAYER_SUFFIXES:
             raise StageError(f"a USD layer must end in {', '.join(LAYER_SUFFIXES)}", str(path))
@@ -374,6 +373,10 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         # head's units so it is a well-formed stage by itself.
         anim_layer.pseudoRoot.SetInfo("upAxis", binding.up_axis)
         anim_layer.pseudoRoot.SetInfo("metersPerUnit", binding.meters_per_unit)
+        # ... and a default prim of the shot's /World type (an over of no type is not one)
+        top = anim_layer.GetPrimAtPath(WORLD)
+        if top is not None and not top.typeName:
+            top.typeName = "Xform"
         if provenance:
             anim_layer.customLayerData = {"diviseme": provenance}
 
