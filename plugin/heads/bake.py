@@ -5,8 +5,10 @@ generator drives by name: for every mesh and every AU of the database and the li
 head, the new BlendShape's offsets are the mapping's gain-weighted sum of that mesh's
 shapes (their first sub-shape; inbetweens are not baked), kept where a point moves. The
 new shapes carry DivisemeActionUnitAPI and are appended to the mesh's skel:blendShapes
-and skel:blendShapeTargets. The result is a layer over the head (the asset untouched),
-or with ``flatten`` one self-contained asset.
+and skel:blendShapeTargets. The SkelRoot keeps the mapping's name and head-motion joint
+names (usd.baked_mapping); the skeleton, its bind transforms and the materials are the
+head's own, untouched. The result is a layer over the head (the asset untouched), or
+with ``flatten`` one self-contained asset.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import StageError
+from ..usd.baked_mapping import record_baked
 
 #: Offsets at or below this (stage units) are left out of a baked shape.
 KEEP_OFFSET = 1e-6
@@ -96,4 +99,7 @@ def bake_layer(head: Path, binding, shape_map, layer=None):
     if not baked:
         raise StageError("the mapping moves no mesh of the head: nothing to bake",
                          str(binding.skel_root))
+    mapping = shape_map.mapping
+    if mapping is not None:  # the shots of the baked head still find Neck, mixamorig:Head ...
+        record_baked(stage.GetPrimAtPath(binding.skel_root), mapping.name, mapping.joints)
     return layer

@@ -17,6 +17,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from ..database import Database
 from ..errors import StageError
+from .baked_mapping import baked_from
 from .mapping import Mapping, ShapeMap, load_mapping, mappable_names
 from .open_stage import open_stage
 from .schema import AU_NAME as AU_NAME_ATTR
@@ -74,6 +75,8 @@ class HeadBinding:
     default_prim: str = ""
     meters_per_unit: float = 0.01
     up_axis: str = "Y"
+    # a baked head's record of its mapping: (name, head-motion joint -> names); see baked_mapping
+    baked: tuple[str, dict[str, tuple[str, ...]]] | None = None
 
     @property
     def where(self) -> str:
@@ -180,7 +183,13 @@ class HeadBinding:
                 f"--mapping FILE. Its blendshapes: {_listed(self.shape_labels)}.{hint}", self.where)
         source = "DivisemeActionUnitAPI" if any(au in self.au_shapes for au in shape_of) else "names"
         present = [au for au in au_names if au in shape_of]
-        identity = self._expanded(Mapping.identity(present, shape_of, source))
+        identity = Mapping.identity(present, shape_of, source)
+        if self.baked is not None and source == "DivisemeActionUnitAPI":
+            # the shapes a bake made: their mapping's name and joint names still apply
+            source = f"DivisemeActionUnitAPI, baked from mapping {self.baked[0]}"
+            identity = Mapping(self.baked[0], identity.targets, source, identity.optional,
+                               self.baked[1])
+        identity = self._expanded(identity)
         return self._check_face(ShapeMap.from_mapping(identity, au_names, source), required)
 
 
@@ -257,6 +266,7 @@ def binding_for(stage: Usd.Stage, root: Usd.Prim, file: str | None) -> HeadBindi
         default_prim=default.GetName() if default else top.name,
         meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
         up_axis=str(UsdGeom.GetStageUpAxis(stage)),
+        baked=baked_from(root),
     )
 
 
