@@ -102,7 +102,8 @@ $(BVENV)/.stamp:
 	$(BVENV)/bin/python -m pip install --quiet "bpy==4.5.*"
 	@touch $@
 
-# Blender imports every sample shot and one over ICT-FaceKit: weights, timing, joints, a render
+# Blender imports every sample shot and one over ICT-FaceKit (weights, timing, joints, a render)
+# and ICT-FaceKit baked with arkit (shape keys, materials, armature at its bind positions)
 interop: setup $(BVENV)/.stamp
 	$(PY) interop/expected.py -o out/interop
 	@# the shots reference the bundled head through USD's search path, as `diviseme env` sets it

@@ -7,7 +7,10 @@ every imported shape key's value equals the stage's weight for that mesh and tok
 every frame (to 1e-4); every animated joint turns away from its rest pose by the stage's
 angle at every frame (to 0.05 degrees); and, where the shot has mouth landmarks, a small
 Cycles render at the widest open vowel differs from one at the tightest bilabial in the
-mouth region and hardly elsewhere. Prints one line a check; exit status 1 if any fails.
+mouth region and hardly elsewhere. For each OUT/<name>/head.json (a baked head) it
+imports the head alone and checks each mesh's shape keys and material and the armature's
+bones at the skeleton's bind positions. Prints one line a check; exit status 1 if any
+fails.
 
     .venv-blender/bin/python interop/blender_check.py out/interop
 """
@@ -25,6 +28,7 @@ from bpy_extras.object_utils import world_to_camera_view
 
 WEIGHT_TOL = 1e-4
 ANGLE_TOL_DEG = 0.05
+BIND_TOL = 1e-5  # in the skeleton's units
 RENDER = (160, 120)
 
 
@@ -174,9 +178,51 @@ def check(expected_file: Path) -> list[str]:
     return failures
 
 
+def check_head(expected_file: Path) -> list[str]:
+    """A head asset imports with its shape keys, materials and armature (its bones at the
+    bind positions, compared as distances between joints in the skeleton's space)."""
+    exp = json.loads(expected_file.read_text())
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if "FINISHED" not in bpy.ops.wm.usd_import(filepath=exp["head"]):
+        return [f"Blender could not import {exp['head']}"]
+    bad, keys = [], 0
+    for path, mesh in exp["meshes"].items():
+        ob = _object(path)
+        if ob is None:
+            bad.append(f"{path}: no object in Blender")
+            continue
+        blocks = ob.data.shape_keys.key_blocks if ob.data.shape_keys else {}
+        missing = [t for t in mesh["shape_keys"] if t not in blocks]
+        if missing:
+            bad.append(f"{path}: shape keys missing in Blender: {missing[:5]}")
+        keys += len(mesh["shape_keys"]) - len(missing)
+        materials = [m.name for m in ob.data.materials if m is not None]
+        if mesh["material"] and mesh["material"] not in materials:
+            bad.append(f"{path}: material {mesh['material']} not on it in Blender ({materials})")
+    armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    if not armatures:
+        return bad + ["no armature imported"]
+    arm = armatures[0]
+    names = [j.rsplit("/", 1)[-1] for j in exp["joints"]]
+    if sorted(b.name for b in arm.data.bones) != sorted(names):
+        bad.append(f"bones {sorted(b.name for b in arm.data.bones)}, joints {sorted(names)}")
+        return bad
+    at = np.array([list(arm.data.bones[n].head_local) for n in names])  # armature space
+    gaps = np.linalg.norm(at[:, None] - at[None], axis=2)
+    worst = float(np.abs(gaps - np.array(exp["bind_gaps"])).max())
+    if worst > BIND_TOL:
+        bad.append(f"bone positions differ from the bind transforms by up to {worst:.6f} "
+                   "skeleton units")
+    print(f"{expected_file.parent.name}: {keys} shape keys on {len(exp['meshes'])} meshes, "
+          f"{len(names)} bones at their bind positions (worst {worst:.2e} skeleton units), "
+          f"materials checked")
+    return bad
+
+
 def main(argv: list[str]) -> int:
     folder = Path(argv[0] if argv else "out/interop")
     files = sorted(folder.glob("*/expected.json"))
+    heads = sorted(folder.glob("*/head.json"))
     if not files:
         print(f"interop: no expectations under {folder}; run interop/expected.py first",
               file=sys.stderr)
@@ -191,7 +237,16 @@ def main(argv: list[str]) -> int:
         failed += bool(failures)
     print(f"interop: Blender {bpy.app.version_string}: {len(files) - failed} of {len(files)} "
           "shots play as the stage says")
-    return 1 if failed else 0
+    heads_failed = 0
+    for f in heads:
+        failures = check_head(f)
+        for line in failures[:10]:
+            print(f"  FAIL {line}")
+        heads_failed += bool(failures)
+    if heads:
+        print(f"interop: {len(heads) - heads_failed} of {len(heads)} baked heads import with "
+              "their shape keys, materials and armature")
+    return 1 if failed or heads_failed else 0
 
 
 if __name__ == "__main__":

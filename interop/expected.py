@@ -6,7 +6,10 @@ diviseme head landmarks), writes OUT/<name>/expected.json: the stage's frame ran
 frame rate; for each skinned mesh the weight of each of its shape tokens at every frame as
 UsdSkel resolves them; each animated joint's rotation away from its rest pose in degrees
 at every frame; and the frames of the widest open vowel and the tightest bilabial with the
-mouth's landmark points (for the render check). interop/blender_check.py compares them.
+mouth's landmark points (for the render check). It also bakes the arkit mapping into
+that head (diviseme head bake --flatten) and writes OUT/ict-baked/head.json: each mesh's
+shape keys and material, the skeleton's joints and bind positions.
+interop/blender_check.py compares them.
 
     .venv/bin/python interop/expected.py -o out/interop
 """
@@ -135,6 +138,47 @@ def _ict_shot(out: Path) -> Path | None:
     return shot
 
 
+def _baked_head(out: Path) -> Path | None:
+    """ICT-FaceKit's head with the arkit mapping baked in (diviseme head bake --flatten)."""
+    if not ICT.is_file():
+        return None
+    cli = [str(Path(sys.executable).parent / "diviseme")]
+    landmarks = out / "ict-baked" / "ict.landmarks.usda"
+    landmarks.parent.mkdir(parents=True, exist_ok=True)
+    subprocess.run(cli + ["head", "landmarks", str(ICT), "--mapping", "arkit", "-o",
+                          str(landmarks), "-q"], check=True, stdout=subprocess.DEVNULL)
+    baked = out / "ict-baked" / "head.usdc"
+    subprocess.run(cli + ["head", "bake", str(landmarks), "--mapping", "arkit", "-o", str(baked),
+                          "--flatten", "-q"], check=True)
+    return baked
+
+
+def head_expected(head: Path) -> dict:
+    """What Blender must import from a head asset: each mesh's shape keys and material, the
+    skeleton's joints and the distances between their bind positions."""
+    from pxr import UsdGeom, UsdShade
+
+    stage = Usd.Stage.Open(str(head))
+    metres = UsdGeom.GetStageMetersPerUnit(stage)
+    meshes = {}
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        tokens = UsdSkel.BindingAPI(prim).GetBlendShapesAttr().Get()
+        material = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+        meshes[str(prim.GetPath())] = {
+            "shape_keys": [str(t) for t in tokens or []],
+            "material": material.GetPrim().GetName() if material else None}
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    joints = [str(j) for j in skel.GetJointsAttr().Get()]
+    # in the skeleton's own space, as Blender's armature keeps them (the Xforms above the
+    # skeleton, ICT's cm-to-m scale and Z-up turn, go on objects of their own)
+    at = np.array([list(m.ExtractTranslation()) for m in skel.GetBindTransformsAttr().Get()])
+    gaps = np.linalg.norm(at[:, None] - at[None], axis=2)
+    return {"head": str(head.resolve()), "meshes": meshes, "joints": joints,
+            "metres_per_unit": metres, "bind_gaps": np.round(gaps, 7).tolist()}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("-o", "--output", default="out/interop", help="folder for the expectations")
@@ -149,6 +193,11 @@ def main(argv: list[str] | None = None) -> int:
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_text(json.dumps(expected(shot)))
         print(f"interop: {name}: expectations in {target}")
+    baked = _baked_head(out)
+    if baked is not None:
+        target = baked.parent / "head.json"
+        target.write_text(json.dumps(head_expected(baked)))
+        print(f"interop: ict-baked: the baked head's expectations in {target}")
     return 0
 
 
