@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import wave
 
 import numpy as np
@@ -136,8 +137,10 @@ def test_when_the_input_is_not_a_shot_with_sound_then_one_line_says_why_and_noth
         repo_root, tmp_path, capsys, case, message):
     headless = tmp_path / "headless"
     headless.mkdir()
-    for p in (repo_root / "sample_stages/shots/affluence").glob("shot*.usda"):
-        (headless / p.name).write_text(p.read_text().replace("@diviseme_sample_head.usda@", "@./gone.usda@"))
+    affluence = repo_root / "sample_stages/shots/affluence"
+    shutil.copyfile(affluence / "shot.anim.usdc", headless / "shot.anim.usdc")
+    (headless / "shot.usda").write_text((affluence / "shot.usda").read_text()
+                                        .replace("@diviseme_sample_head.usda@", "@./gone.usda@"))
     shot = {"head": repo_root / "sample_stages/head/head.usdc", "headless": headless / "shot.usda",
             "silent": repo_root / "sample_stages/shots/affluence/shot.usda",
             "text": repo_root / "README.md", "missing": tmp_path / "none.usda"}[case]
@@ -170,8 +173,8 @@ def test_when_the_output_folder_holds_other_files_then_it_is_refused_and_left_al
 def test_when_the_shots_audio_file_is_gone_then_one_line_names_it(shot, tmp_path, capsys):
     moved = tmp_path / "shot"
     moved.mkdir()
-    for p in shot.parent.glob("shot*.usda"):
-        (moved / p.name).write_text(p.read_text())
+    for p in shot.parent.glob("shot*.usd?"):  # the text shot and its crate animation layer
+        shutil.copyfile(p, moved / p.name)
     text = (moved / "shot.usda").read_text()
     (moved / "shot.usda").write_text(re.sub(r"filePath = @[^@]*@", "filePath = @./gone.wav@", text))
     assert web.main([str(moved / "shot.usda"), "-o", str(tmp_path / "site")]) == 1
