@@ -22,7 +22,7 @@ from .mapping import Mapping
 from .open_stage import open_stage
 from .placement import WORLD, author_character, character_path, copy_head, head_asset
 from .schema import LANDMARK_INDICES, LANDMARK_NAMES, MOUTH_PART_LANDMARKS
-from .validate.gate import refuse_unusable
+from .validate.gate import refuse_jawless, refuse_unusable
 
 AUDIO_PRIM = "/World/Audio"
 CAMERA_PRIM = "/World/Camera"
@@ -328,6 +328,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
     required = used_action_units(db) if speech else list(tracks.au_names)
     binding, shape_map = bind_head(head_path, list(tracks.au_names), required, mapping, skel_root,
                                    stage=head_stage)
+    refuse_jawless(head_stage, str(head_path), binding, shape_map)  # the mapping's jaw, exactly
     head_top = binding.skel_root.GetPrefixes()[0]
     audio_path = Path(audio) if audio is not None else None
     if audio_path is not None:

@@ -1,4 +1,4 @@
-"""Refusing stages the commands cannot use: layers that do not compose, heads that cannot be posed.
+"""Refusing stages the commands cannot use: layers that do not compose, heads that cannot be posed or open their jaw.
 
 The head gate runs before every command that reads a head's geometry (generate, measure,
 render, web, head landmarks, head calibrate, head bake): what it refuses would otherwise
@@ -65,10 +65,38 @@ def refuse_broken_head(stage, where: str) -> None:
     raise StageError(f"the head cannot be posed: {first.path}: {first.message}{more}", where)
 
 
+def refuse_jawless(stage, where: str, binding=None, shape_map=None) -> None:
+    """StageError when a head cannot open its jaw (diviseme.usd.validate.head_jaw): of
+    ``binding`` through ``shape_map`` when given, else of every SkelRoot that binds, by any
+    of its shapes."""
+    from ..binding import binding_for, find_heads
+    from .head_jaw import jaw_problem
+
+    if binding is not None:
+        bindings = [binding]
+    else:
+        try:
+            roots = find_heads(stage)
+        except StageError:
+            return  # no head at all: the commands say so themselves
+        bindings = []
+        for root in roots:
+            try:
+                bindings.append(binding_for(stage, root, None))
+            except StageError:
+                continue
+    for bound in bindings:
+        problem = jaw_problem(stage, bound, shape_map)
+        if problem:
+            raise StageError(f"{bound.skel_root}: {problem}", where)
+
+
 def refuse_unusable(stage, where: str) -> None:
-    """Both refusals: a stage must compose and its head must be posable."""
+    """The refusals: a stage must compose, its head be posable and able to open its jaw."""
     refuse_uncomposed(stage, where)
     refuse_broken_head(stage, where)
+    refuse_jawless(stage, where)
 
 
-__all__ = ["head_errors", "refuse_broken_head", "refuse_uncomposed", "refuse_unusable"]
+__all__ = ["head_errors", "refuse_broken_head", "refuse_jawless", "refuse_uncomposed",
+           "refuse_unusable"]

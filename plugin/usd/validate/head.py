@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import schema as s
 from .findings import Finding, error, listed, warning
+from .head_jaw import check_jaw
 from .head_shapes import _shape_map, _up
 from .head_tongue import check_tongue
 
@@ -332,6 +333,9 @@ HEAD_CHECKS = (
      "head in them.", check_scale),
     ("diviseme:HeadLiving", "The head has shapes for blinks, brows, smile and frown and the "
      "joints head motion turns.", check_living),
+    ("diviseme:HeadJaw", "A head can open its jaw: a jaw joint skins a point, or the shapes "
+     "its mapping drives for au09_jawOpenWide (any shape, without one) lower the chin.",
+     check_jaw),
     ("diviseme:HeadTongue", "A head with a tongue has a shape that carries its tip between "
      "the teeth, so T D can show it.", check_tongue),
 )
