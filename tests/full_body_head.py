@@ -10,7 +10,7 @@ unskinned points lie. Variants make the heads that cannot speak:
 - ``no_jaw``: no jaw joint and no jaw-open shape (jawOpen, jawOpen2, jawOpen3 dropped);
 - ``missing_jaw_joint``: the lower teeth are skinned to the jaw through the Teeth mesh's own
   joint order, but the skeleton lost its jaw joint;
-- ``unbound_face``: the face mesh has no skel:skeleton.
+- ``unbound_face``: the face mesh has no skel:skeleton (and no skin weights).
 
 Run as ``python tests/full_body_head.py OUTDIR [--variant V] [--landmarks]``.
 """
@@ -203,8 +203,9 @@ def build_full_body(out_dir: str | Path, ict_parts: str | Path, variant: str = "
     _add_body(stage)
     if variant == "unbound_face":
         face = UsdSkel.BindingAPI(stage.GetPrimAtPath(FACE))
-        face.GetSkeletonRel().ClearTargets(True)
-        face.GetPrim().RemoveProperty("skel:skeleton")
+        for name in ("skel:skeleton", "primvars:skel:jointIndices", "primvars:skel:jointWeights",
+                     "primvars:skel:geomBindTransform", "skel:animationSource"):
+            face.GetPrim().RemoveProperty(name)
     if landmarks:
         from diviseme.usd import schema
 

@@ -174,7 +174,7 @@ def arkit_head(path: Path, **options) -> Path:
 
 def au_offsets() -> dict[str, dict]:
     """Shapes named after the database's AUs, each moving the lips in its own way."""
-    open_jaw = {LL: (0, -2.0, 0)}
+    open_jaw = {LL: (0, -2.0, 0), CHIN: (0, -1.2, 0)}  # the jaw drops the chin with the lip
     return {
         name: ({LL: (0, -0.2 * (i + 1), 0), UL: (0, 0.05 * i, 0.1 * (i % 3))}
                if i not in (1, 11) else {UL: (0, 0, 0.1 * i)})

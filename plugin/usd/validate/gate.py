@@ -15,6 +15,7 @@ from .integrity import (
     check_finite_geometry,
     check_joint_influences,
     check_listed_targets_active,
+    check_mesh_bound,
     check_shapes_listed,
 )
 from .layers import composition_problems, missing_asset
@@ -34,6 +35,7 @@ def head_errors(stage) -> list[Finding]:
         if kind == "BlendShape" or prim.HasAttribute("points"):
             found += check_finite_geometry(prim)
         if prim.HasAttribute("points"):
+            found += check_mesh_bound(prim)
             found += check_joint_influences(prim)
             found += check_listed_targets_active(prim)
             found += check_listed_shapes(prim)
@@ -67,8 +69,8 @@ def refuse_broken_head(stage, where: str) -> None:
 
 def refuse_jawless(stage, where: str, binding=None, shape_map=None) -> None:
     """StageError when a head cannot open its jaw (diviseme.usd.validate.head_jaw): of
-    ``binding`` through ``shape_map`` when given, else of every SkelRoot that binds, by any
-    of its shapes."""
+    ``binding`` through ``shape_map`` when given, else of every SkelRoot that binds and
+    names its chin, by any of its shapes (a mesh without landmarks may be no face at all)."""
     from ..binding import binding_for, find_heads
     from .head_jaw import jaw_problem
 
@@ -86,7 +88,7 @@ def refuse_jawless(stage, where: str, binding=None, shape_map=None) -> None:
             except StageError:
                 continue
     for bound in bindings:
-        problem = jaw_problem(stage, bound, shape_map)
+        problem = jaw_problem(stage, bound, shape_map, chin_only=shape_map is None)
         if problem:
             raise StageError(f"{bound.skel_root}: {problem}", where)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .findings import Finding, error, listed
+from .findings import Finding, error, listed, warning
 
 __all__ = ["check_jaw", "jaw_joints", "jaw_parameters", "jaw_problem", "mapped_to_jaw"]
 
@@ -116,11 +116,12 @@ def _drop_mm(stage, face, gains: dict[str, float] | None) -> tuple[float, str]:
     return best * to_mm, "the chin" if chin is not None else "any point of the face"
 
 
-def jaw_problem(stage, binding, shape_map=None) -> str | None:
+def jaw_problem(stage, binding, shape_map=None, chin_only: bool = False) -> str | None:
     """None when the head can open its jaw; else one sentence saying what it lacks.
 
     ``shape_map`` (the head's mapping, resolved) narrows the shapes to those it drives for
     jaw opening (``mapped_to_jaw``); without it any shape of the face mesh counts.
+    ``chin_only`` judges only a face that names its chin (landmarks say it is a face).
     """
     face = binding.face_mesh
     if face is None or jaw_joints(stage, binding):
@@ -128,6 +129,8 @@ def jaw_problem(stage, binding, shape_map=None) -> str | None:
     params = jaw_parameters()
     gains = mapped_to_jaw(shape_map) if shape_map is not None else None
     drop, where = _drop_mm(stage, face, gains)
+    if chin_only and where != "the chin":
+        return None
     need = params["chin_drop_mm"] if where == "the chin" else params["point_drop_mm"]
     if drop >= need:
         return None
@@ -158,4 +161,9 @@ def check_jaw(ctx) -> list[Finding]:
     except StageError:
         shape_map = None  # no mapping binds it: judge by every shape (HeadActionUnits says why)
     problem = jaw_problem(ctx.stage, ctx.binding, shape_map)
-    return [error("NoJawMotion", ctx.binding.skel_root, problem)] if problem else []
+    if not problem:
+        return []
+    if shape_map is None and jaw_problem(ctx.stage, ctx.binding, None, chin_only=True) is None:
+        # neither bound as a head nor landmarked as a face: say it, do not fail it
+        return [warning("NoJawMotion", ctx.binding.skel_root, problem)]
+    return [error("NoJawMotion", ctx.binding.skel_root, problem)]

@@ -58,6 +58,24 @@ def check_joint_influences(prim) -> list[Finding]:
     return out
 
 
+def check_mesh_bound(prim) -> list[Finding]:
+    """A mesh with blend shapes under a SkelRoot is bound to a skeleton (else UsdSkel applies
+    none of its shapes and it never moves)."""
+    from pxr import UsdSkel
+
+    attr = prim.GetAttribute("skel:blendShapes")
+    if not attr or not attr.Get():
+        return []
+    parent = prim.GetParent()
+    while parent and not parent.IsPseudoRoot() and not parent.IsA(UsdSkel.Root):
+        parent = parent.GetParent()
+    if not parent or parent.IsPseudoRoot() or UsdSkel.BindingAPI(prim).GetInheritedSkeleton():
+        return []
+    return [error("MeshNotBound", prim, "the mesh has blend shapes but no skel:skeleton (on it "
+                  "or an ancestor), so UsdSkel applies none of them and it never moves: bind it "
+                  "to the head's Skeleton with SkelBindingAPI")]
+
+
 def _influence_counts(prim, indices_pv, n_indices: int, weights) -> list[Finding]:
     """One block of elementSize influences per point (vertex) or one for the mesh (constant)."""
     from pxr import UsdGeom
@@ -140,5 +158,5 @@ def check_listed_targets_active(prim) -> list[Finding]:
                   f"skel:blendShapes are missing or deactivated: {listed(gone)}")]
 
 
-__all__ = ["check_joint_influences", "check_finite_geometry", "check_shapes_listed",
+__all__ = ["check_joint_influences", "check_mesh_bound", "check_finite_geometry", "check_shapes_listed",
            "check_listed_targets_active"]
