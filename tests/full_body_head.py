@@ -45,7 +45,7 @@ LIFT_M = 1.6
 JAW_SHAPES = ("jawOpen", "jawOpen2", "jawOpen3")
 
 #: the torso's rings in world cm (Y up, face +Z), bind pose: (height, half width, half depth)
-TORSO = [(-17.0, 5.5, 5.5), (-21.0, 9.0, 7.0), (-24.0, 21.0, 10.0), (-30.0, 21.0, 11.0),
+TORSO = [(-16.0, 5.5, 5.5), (-18.5, 11.0, 8.0), (-21.0, 20.0, 10.0), (-30.0, 21.0, 11.0),
          (-45.0, 17.0, 11.0), (-60.0, 15.0, 10.0), (-75.0, 17.0, 11.0), (-82.0, 16.0, 10.0)]
 #: each leg: centre x (cm) and its rings (height, radius)
 LEGS = [(x, [(-80.0, 7.5), (-120.0, 6.0), (-158.0, 4.5), (-160.0, 2.0)]) for x in (-9.0, 9.0)]

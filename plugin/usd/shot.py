@@ -8,8 +8,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd
 
 from ..atomic import atomic_path
 from ..database import default_database
@@ -18,10 +17,10 @@ from ..tracks import Tracks
 from .anim_layer import LAYER_SUFFIXES, build_anim_layer, export_to, set_timing
 from .asset_paths import relative_asset
 from .binding import bind_head, used_action_units
+from .framing import GATE_MM, camera_frame
 from .mapping import Mapping
 from .open_stage import open_stage
 from .placement import WORLD, author_character, character_path, copy_head, head_asset
-from .schema import LANDMARK_INDICES, LANDMARK_NAMES, MOUTH_PART_LANDMARKS
 from .validate.gate import refuse_jawless, refuse_unusable
 
 AUDIO_PRIM = "/World/Audio"
@@ -73,106 +72,6 @@ def anim_path_for(shot: str | os.PathLike) -> Path:
     """``shot.usda`` -> ``shot.anim.usda`` beside it (same format)."""
     shot = Path(shot)
     return shot.with_name(f"{shot.stem}.anim{shot.suffix}")
-
-
-GATE_MM = (36.0, 27.0)  # 4:3, the shape of the review renders (640x480, 320x240)
-WHOLE_HEAD_MM = 50.0
-FACE_MM = 70.0  # a portrait lens on a 36 mm wide gate
-FACE_YAW_DEG = 20.0  # three-quarter enough that lip protrusion reads in profile
-FACE_PITCH_DEG = 3.0
-
-
-def _look(eye: np.ndarray, forward: np.ndarray, up: np.ndarray) -> Gf.Matrix4d:
-    """Camera-to-world: the camera at ``eye`` looking along ``-forward``, ``up`` kept upright."""
-    z_axis = forward / np.linalg.norm(forward)
-    x_axis = np.cross(up, z_axis)
-    x_axis /= np.linalg.norm(x_axis)
-    y_axis = np.cross(z_axis, x_axis)
-    rows = [[*x_axis, 0.0], [*y_axis, 0.0], [*z_axis, 0.0], [*eye, 1.0]]
-    rows = [[round(float(v), 6) + 0.0 for v in row] for row in rows]
-    return Gf.Matrix4d(*[v for row in rows for v in row])
-
-
-def _face_marks(root: Usd.Prim, cache: UsdGeom.XformCache) -> dict[str, np.ndarray]:
-    """World positions of the first face-landmarked mesh's landmarks ({} when there is none)."""
-    for prim in Usd.PrimRange(root):
-        names, indices = prim.GetAttribute(LANDMARK_NAMES), prim.GetAttribute(LANDMARK_INDICES)
-        if not (names and indices and names.Get() and prim.IsA(UsdGeom.PointBased)):
-            continue
-        if set(names.Get()) <= set(MOUTH_PART_LANDMARKS):
-            continue  # the teeth's or the tongue's point, not the face
-        points = np.array(UsdGeom.PointBased(prim).GetPointsAttr().Get() or [], dtype=np.float64)
-        m = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64).reshape(4, 4)
-        points = points @ m[:3, :3] + m[3, :3]
-        return {n: points[i] for n, i in zip(names.Get(), indices.Get()) if 0 <= i < len(points)}
-    return {}
-
-
-def _face_framing(marks: dict[str, np.ndarray], centre: np.ndarray, up: np.ndarray):
-    """Brows to just below the chin, a little below the nose, from three-quarter left.
-
-    The face's thirds are near equal, so the nose-to-chin height places the brows too.
-    """
-    mouth = 0.5 * (marks["mouthCornerLeft"] + marks["mouthCornerRight"])
-    nose, chin = marks["noseTip"], marks["chin"]
-    ahead = nose - centre
-    ahead -= up * ahead.dot(up)
-    third = float((nose - chin).dot(up))
-    if np.linalg.norm(ahead) <= 0 or third <= 0:
-        return None
-    ahead /= np.linalg.norm(ahead)
-    side = np.cross(up, ahead)
-    target = mouth + up * ((nose - mouth).dot(up) - 0.2 * third)  # a little below the nose
-    span = 2.9 * third  # brows (one third above the nose) to below the chin, with margin
-    distance = FACE_MM * span / GATE_MM[1]
-    yaw, pitch = np.radians(FACE_YAW_DEG), np.radians(FACE_PITCH_DEG)
-    forward = np.cos(pitch) * (np.cos(yaw) * ahead + np.sin(yaw) * side) + np.sin(pitch) * up
-    return _look(target + forward * distance, forward, up), distance, FACE_MM
-
-
-def _camera_frame(stage: Usd.Stage, skel_root: str, up_axis: str):
-    """(camera transform, distance, focal length in mm) framing the head; None if it has no size.
-
-    A head with face landmarks gets a portrait close-up of the face; one without them the
-    whole head from the front.
-    """
-    root = stage.GetPrimAtPath(skel_root)
-    # bounds from the points themselves: many assets carry no (or stale) extents
-    cache = UsdGeom.XformCache()
-    chunks = []
-    for prim in Usd.PrimRange(root):
-        if prim.IsA(UsdGeom.PointBased):
-            pts = np.array(UsdGeom.PointBased(prim).GetPointsAttr().Get() or [], dtype=np.float64)
-            if len(pts):
-                m = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64).reshape(4, 4)
-                chunks.append(pts @ m[:3, :3] + m[3, :3])
-    if not chunks:
-        return None
-    everything = np.concatenate(chunks)
-    lo, hi = everything.min(axis=0), everything.max(axis=0)
-    if not np.all(np.isfinite(lo)) or np.max(hi - lo) <= 0:
-        return None
-    up = np.array([0.0, 0.0, 1.0]) if up_axis == "Z" else np.array([0.0, 1.0, 0.0])
-    forward = np.array([0.0, -1.0, 0.0]) if up_axis == "Z" else np.array([0.0, 0.0, 1.0])
-    centre = 0.5 * (lo + hi)
-    marks = _face_marks(root, cache)
-    if {"noseTip", "chin", "mouthCornerLeft", "mouthCornerRight"} <= set(marks):
-        framed = _face_framing(marks, centre, up)
-        if framed is not None:
-            return framed
-    if {"noseTip", "mouthCornerLeft", "mouthCornerRight"} <= set(marks):
-        # the face's own forward: nose tip ahead of the mouth
-        mouth = 0.5 * (marks["mouthCornerLeft"] + marks["mouthCornerRight"])
-        ahead = marks["noseTip"] - centre
-        ahead -= up * ahead.dot(up)
-        if np.linalg.norm(ahead) > 0:
-            forward = ahead / np.linalg.norm(ahead)
-        centre = centre + up * (mouth - centre).dot(up) * 0.5
-    height = max(float((hi - lo).dot(up)), float(np.max(hi - lo)) * 0.5)
-    depth = float(np.abs(hi - lo).dot(np.abs(forward)))
-    half_fov = np.arctan(20.25 / (2 * WHOLE_HEAD_MM))  # the whole head on a 16:9 gate's height
-    distance = 0.55 * height / np.tan(half_fov) + 0.5 * depth
-    return _look(centre + forward * distance, forward, up), distance, WHOLE_HEAD_MM
 
 
 def _author_camera(layer: Sdf.Layer, frame: tuple[Gf.Matrix4d, float, float]) -> None:
@@ -402,7 +301,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
                 _author_audio(shot_layer, relative_asset(audio_path, shot.parent),
                               tracks.start_frame, audio_prim)
         if camera and not shot_layer.GetPrimAtPath(CAMERA_PRIM):
-            frame = _camera_frame(head_stage, str(binding.skel_root), binding.up_axis)
+            frame = camera_frame(head_stage, str(binding.skel_root), binding.up_axis)
             if frame is not None:
                 with Sdf.ChangeBlock():
                     _author_camera(shot_layer, frame)
