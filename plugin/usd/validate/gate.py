@@ -69,8 +69,9 @@ def refuse_broken_head(stage, where: str) -> None:
 
 def refuse_jawless(stage, where: str, binding=None, shape_map=None) -> None:
     """StageError when a head cannot open its jaw (diviseme.usd.validate.head_jaw): of
-    ``binding`` through ``shape_map`` when given, else of every SkelRoot that binds and
-    names its chin, by any of its shapes (a mesh without landmarks may be no face at all)."""
+    ``binding`` through ``shape_map`` when given, else of every SkelRoot that binds, by any
+    of its shapes; judged at the face's chin landmark (a mesh without landmarks may be no
+    face at all; 'head landmarks' finds the chin from the jaw-open motion)."""
     from ..binding import binding_for, find_heads
     from .head_jaw import jaw_problem
 
@@ -88,7 +89,7 @@ def refuse_jawless(stage, where: str, binding=None, shape_map=None) -> None:
             except StageError:
                 continue
     for bound in bindings:
-        problem = jaw_problem(stage, bound, shape_map, chin_only=shape_map is None)
+        problem = jaw_problem(stage, bound, shape_map)
         if problem:
             raise StageError(f"{bound.skel_root}: {problem}", where)
 

@@ -82,10 +82,10 @@ def _offsets(stage, face) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def _drop_mm(stage, face, gains: dict[str, float] | None) -> tuple[float, str]:
-    """How far the face comes down (mm): at the chin landmark when the face has one, else
-    at its most lowered point; with ``gains`` the shapes together at those gains, without
-    them the shape that lowers it most. The second value says where it was measured."""
+def _drop_mm(stage, face, tokens: list[str] | None) -> tuple[float, str]:
+    """How far the shape of ``tokens`` (all the face's shapes when None) that lowers the face
+    most lowers it at full weight (mm): at the chin landmark when the face has one, else at
+    its most lowered point. The second value says where it was measured."""
     from pxr import UsdGeom
 
     from .. import schema as s
@@ -97,38 +97,33 @@ def _drop_mm(stage, face, gains: dict[str, float] | None) -> tuple[float, str]:
     marks = s.read_landmarks(prim) if prim.HasAPI(s.LANDMARKS_API) else {}
     chin = marks.get("chin")
     shapes = _offsets(stage, face)
-    chosen = {t: 1.0 for t in shapes} if gains is None else \
-        {t: g for t, g in gains.items() if t in shapes}
-    n = int(max((idx.max() + 1 for idx, _ in shapes.values() if len(idx)), default=0))
-    if chin is not None:
-        n = max(n, int(chin) + 1)
-    total = np.zeros(n)
     best = 0.0
-    for token, gain in chosen.items():
+    for token in (shapes if tokens is None else [t for t in tokens if t in shapes]):
         idx, off = shapes[token]
-        down = np.zeros(n)
-        np.add.at(down, idx, -(off @ up) * gain)
-        if gains is None:
-            best = max(best, float(down[chin]) if chin is not None else float(down.max(initial=0)))
-        total += down
-    if gains is not None:
-        best = float(total[chin]) if chin is not None else float(total.max(initial=0))
+        down = -(off @ up)
+        if chin is not None:
+            at = np.flatnonzero(idx == chin)
+            best = max(best, float(down[at].sum()) if len(at) else 0.0)
+        else:
+            best = max(best, float(down.max(initial=0.0)))
     return best * to_mm, "the chin" if chin is not None else "any point of the face"
 
 
-def jaw_problem(stage, binding, shape_map=None, chin_only: bool = False) -> str | None:
+def jaw_problem(stage, binding, shape_map=None, chin_only: bool = True) -> str | None:
     """None when the head can open its jaw; else one sentence saying what it lacks.
 
     ``shape_map`` (the head's mapping, resolved) narrows the shapes to those it drives for
     jaw opening (``mapped_to_jaw``); without it any shape of the face mesh counts.
-    ``chin_only`` judges only a face that names its chin (landmarks say it is a face).
+    ``chin_only`` judges only a face that names its chin (its landmarks say it is a face,
+    and say where the jaw shows); else a face without landmarks is judged by its most
+    lowered point, which only a head check reports, as a warning.
     """
     face = binding.face_mesh
     if face is None or jaw_joints(stage, binding):
         return None
     params = jaw_parameters()
     gains = mapped_to_jaw(shape_map) if shape_map is not None else None
-    drop, where = _drop_mm(stage, face, gains)
+    drop, where = _drop_mm(stage, face, None if gains is None else sorted(gains))
     if chin_only and where != "the chin":
         return None
     need = params["chin_drop_mm"] if where == "the chin" else params["point_drop_mm"]
@@ -141,10 +136,10 @@ def jaw_problem(stage, binding, shape_map=None, chin_only: bool = False) -> str 
     elif not gains:
         what = f"{shape_map.source} drives no shape for {au}"
     else:
-        what = (f"the shapes {shape_map.source} drives for {au} ({listed(sorted(gains))}) lower "
-                f"{where} {max(drop, 0.0):.1f} mm")
+        what = (f"of the shapes {shape_map.source} drives for {au} ({listed(sorted(gains))}) "
+                f"none lowers {where} more than {max(drop, 0.0):.1f} mm")
     return (f"the head cannot open its jaw: no joint of <{binding.skeleton}> named like a jaw "
-            f"skins a point, and {what} (a jaw opening lowers it {need:g} mm or more); give it a "
+            f"skins a point, and {what} (a jaw opening lowers it {need:g} mm or more at full weight); give it a "
             "jaw-open shape (ARKit's jawOpen) or a jaw joint skinned to the chin, or a mapping "
             f"that drives one for {au}")
 
@@ -161,9 +156,9 @@ def check_jaw(ctx) -> list[Finding]:
     except StageError:
         shape_map = None  # no mapping binds it: judge by every shape (HeadActionUnits says why)
     problem = jaw_problem(ctx.stage, ctx.binding, shape_map)
-    if not problem:
-        return []
-    if shape_map is None and jaw_problem(ctx.stage, ctx.binding, None, chin_only=True) is None:
-        # neither bound as a head nor landmarked as a face: say it, do not fail it
-        return [warning("NoJawMotion", ctx.binding.skel_root, problem)]
-    return [error("NoJawMotion", ctx.binding.skel_root, problem)]
+    if problem:
+        return [error("NoJawMotion", ctx.binding.skel_root, problem)]
+    # no chin named: 'diviseme head landmarks' finds it from the jaw-open motion, so a
+    # head that lowers no point far enough is told now, not failed
+    problem = jaw_problem(ctx.stage, ctx.binding, shape_map, chin_only=False)
+    return [warning("NoJawMotion", ctx.binding.skel_root, problem)] if problem else []
