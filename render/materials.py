@@ -1,4 +1,10 @@
-"""UsdPreviewSurface materials as Mitsuba principled BSDFs, textures read through OpenImageIO."""
+"""UsdPreviewSurface materials as Mitsuba principled BSDFs, textures read through OpenImageIO.
+
+Opacity follows UsdPreviewSurface: with ``opacityThreshold`` 0 an ``opacity`` below 1 (a
+value or a texture's channel) lets that share of light through (Mitsuba's mask, stochastic
+alpha blending); with a threshold above 0 the surface is cut out, fully there where the
+opacity reaches the threshold and absent elsewhere (eyelashes and hair cards).
+"""
 
 from __future__ import annotations
 
@@ -61,7 +67,41 @@ class MaterialLibrary:
         ior = _value(shader, "ior", t)
         if ior is not None and float(ior) > 1.0:
             params["eta"] = float(ior)
-        return self._principled(params)
+        return with_opacity(self._principled(params), self._opacity(shader))
+
+    def _opacity(self, shader: UsdShade.Shader):
+        """None for an opaque surface, else a float or a texture dict of its opacity."""
+        t = self.time
+        threshold = float(_value(shader, "opacityThreshold", t) or 0.0)
+        tex = _source(shader, "opacity")
+        if tex is not None and tex.GetIdAttr().Get() == "UsdUVTexture":
+            bitmap = self._opacity_texture(tex, shader, threshold)
+            if bitmap is not None:
+                wrap = str(_value(tex, "wrapS", t) or "repeat")
+                return {"type": "bitmap", "bitmap": bitmap, "raw": True,
+                        "wrap_mode": _WRAP.get(wrap, "repeat"),
+                        "filter_type": "nearest" if threshold > 0 else "bilinear"}
+        value = _value(shader, "opacity", t)
+        opacity = float(np.clip(float(value), 0.0, 1.0)) if value is not None else 1.0
+        if threshold > 0:
+            opacity = 1.0 if opacity >= threshold else 0.0
+        return None if opacity >= 1.0 else opacity
+
+    def _opacity_texture(self, tex: UsdShade.Shader, shader: UsdShade.Shader, threshold: float):
+        """The opacity channel the shader reads (its connection's output: a, r, g or b),
+        scaled and biased, cut at ``threshold`` when above 0; None when unreadable."""
+        asset = _value(tex, "file", self.time)
+        if not isinstance(asset, Sdf.AssetPath) or not asset.path:
+            return None
+        path = asset.resolvedPath or asset.path
+        output = shader.GetInput("opacity").GetConnectedSources()[0][0].sourceName
+        key = (path, f"opacity:{output}:{threshold}")
+        if key not in self._textures:
+            self._textures[key] = _read_channel(path, output, tex, self.time, threshold)
+        if self._textures[key] is None:
+            self.warn(f"cannot read the opacity texture {path} (from {tex.GetPath()}); "
+                      f"rendering {shader.GetPath()} with its opacity value")
+        return self._textures[key]
 
     @staticmethod
     def _principled(params: dict) -> dict:
@@ -104,9 +144,19 @@ class MaterialLibrary:
 CAVITY_ATTRIBUTE = "vertex_cavity"
 
 
+def with_opacity(bsdf: dict, opacity) -> dict:
+    """``bsdf`` seen through Mitsuba's mask where ``opacity`` (a float or texture) is not 1."""
+    if opacity is None:
+        return bsdf
+    value = {"type": "rgb", "value": [opacity] * 3} if isinstance(opacity, float) else opacity
+    return {"type": "mask", "opacity": value, "bsdf": bsdf}
+
+
 def with_cavity(bsdf: dict) -> dict:
     """``bsdf`` scaled by the mesh's cavity (diviseme.heads.cavity): a blend with black
     weighted by the per-vertex term, so albedo and highlights both darken inside the mouth."""
+    if bsdf.get("type") == "mask":  # the cavity darkens what is there; the mask stays outside
+        return {**bsdf, "bsdf": with_cavity(bsdf["bsdf"])}
     black = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}}
     inner = bsdf["material"] if bsdf.get("type") == "twosided" else bsdf
     blend = {"type": "blendbsdf", "weight": {"type": "mesh_attribute", "name": CAVITY_ATTRIBUTE},
@@ -116,6 +166,45 @@ def with_cavity(bsdf: dict) -> dict:
 
 def _rgb(value) -> dict:
     return {"type": "rgb", "value": [float(c) for c in tuple(value)[:3]]}
+
+
+_CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
+
+
+def _read_channel(path: str, output: str, tex: UsdShade.Shader, time: Usd.TimeCode,
+                  threshold: float):
+    """One channel of a texture as a one-channel mi.Bitmap, raw (opacity is not colour);
+    the alpha of an image without one is 1, as UsdUVTexture says."""
+    import mitsuba as mi
+    import OpenImageIO as oiio
+
+    from diviseme.input_files import special_kind
+
+    if special_kind(path) is not None:
+        return None
+    buf = oiio.ImageBuf(path)
+    if buf.has_error or buf.spec().nchannels == 0:
+        return None
+    pixels = buf.get_pixels(oiio.FLOAT)
+    if pixels is None or buf.has_error:
+        return None
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    channel = _CHANNELS.get(output, 3)
+    if channel >= pixels.shape[2]:
+        plane = np.ones(pixels.shape[:2], np.float32) if channel == 3 else pixels[:, :, 0]
+    else:
+        plane = pixels[:, :, channel]
+    scale, bias = _value(tex, "scale", time), _value(tex, "bias", time)
+    if scale is not None:
+        plane = plane * float(tuple(scale)[channel])
+    if bias is not None:
+        plane = plane + float(tuple(bias)[channel])
+    plane = np.clip(plane, 0.0, 1.0)
+    if threshold > 0:
+        plane = (plane >= threshold).astype(np.float32)
+    return mi.Bitmap(np.ascontiguousarray(plane[:, :, None], dtype=np.float32))
 
 
 def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode):

@@ -112,6 +112,7 @@ class ShotScene:
                              "stage needs a UsdGeom.Mesh of default or render purpose",
                              str(self.path))
         materials = MaterialLibrary(t0, self.warn)
+        masked = False
         # the path tracer shadows the lights itself: only part of the term is left to apply
         cavity_exponent = float(cavity_parameters()["render_exponents"]["mitsuba"])
         scene: dict = {"type": "scene", "integrator": {
@@ -127,6 +128,7 @@ class ShotScene:
             prim = stage.GetPrimAtPath(item.mesh.path)
             cavity = read_cavity(prim, item.mesh.n_points)
             bsdf = materials.bsdf_for(prim)
+            masked = masked or bsdf.get("type") == "mask"
             props = mi.Properties()
             props["bsdf"] = mi.load_dict(with_cavity(bsdf) if cavity is not None else bsdf)
             m = mi.Mesh(item.key, len(item.mesh.corner_point), len(item.mesh.triangles),
@@ -145,6 +147,10 @@ class ShotScene:
             p.update()
             scene[item.key] = m
             self._mi_meshes[item.key] = m
+        if masked:
+            # the path tracer's shadow rays stop at any surface; volpath's pass through the
+            # null part of a mask, so a clear cornea or a cut-out card casts no shadow
+            scene["integrator"]["image"]["type"] = "volpath"
         cam = find_camera(stage, camera)
         self.view: View = (usd_view(cam, t0, self.to_render, width / height, conform)
                            if cam is not None
