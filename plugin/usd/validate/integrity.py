@@ -71,9 +71,9 @@ def check_mesh_bound(prim) -> list[Finding]:
         parent = parent.GetParent()
     if not parent or parent.IsPseudoRoot() or UsdSkel.BindingAPI(prim).GetInheritedSkeleton():
         return []
-    return [error("MeshNotBound", prim, "the mesh has blend shapes but no skel:skeleton (on it "
-                  "or an ancestor), so UsdSkel applies none of them and it never moves: bind it "
-                  "to the head's Skeleton with SkelBindingAPI")]
+    return [error("MeshNotBound", prim, "the mesh has blendshapes but no skel:skeleton (on it or "
+                  "an ancestor), so UsdSkel applies none of them and it never moves; bind it to "
+                  "the head's Skeleton with SkelBindingAPI")]
 
 
 def _influence_counts(prim, indices_pv, n_indices: int, weights) -> list[Finding]:
