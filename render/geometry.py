@@ -20,17 +20,19 @@ class RenderMesh:
     corner_point: np.ndarray  # (M,) point index of each render vertex
     uvs: np.ndarray | None  # (M, 2) float32, V flipped for Mitsuba (row 0 at the top)
     n_points: int
+    triangle_face: np.ndarray | None = None  # (T,) the USD face each triangle comes from
 
 
-def _fan(counts: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """Corner-index triangles (first, i, i+1) of every kept face with three or more corners."""
+def _fan(counts: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Corner-index triangles (first, i, i+1) of every kept face with three or more corners,
+    and the face of each."""
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     ok = keep & (counts >= 3)
     n_tri = np.where(ok, counts - 2, 0)
     face = np.repeat(np.arange(len(counts)), n_tri)
     local = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
     first = starts[face]
-    return np.stack([first, first + local + 1, first + local + 2], axis=1)
+    return np.stack([first, first + local + 1, first + local + 2], axis=1), face
 
 
 def _st(mesh: UsdGeom.Mesh, time: Usd.TimeCode, n_points: int, n_corners: int):
@@ -69,7 +71,7 @@ def read_mesh(mesh: UsdGeom.Mesh, time: Usd.TimeCode | None = None) -> RenderMes
     holes = mesh.GetHoleIndicesAttr().Get(time)
     if holes:
         keep[np.array(holes, dtype=np.int64)] = False
-    corners = _fan(counts, keep)
+    corners, faces = _fan(counts, keep)
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
         corners = corners[:, [0, 2, 1]]
     st = _st(mesh, time, n_points, len(indices))
@@ -86,7 +88,8 @@ def read_mesh(mesh: UsdGeom.Mesh, time: Usd.TimeCode | None = None) -> RenderMes
         tri = inverse.ravel()[corners]
     if uvs is not None:
         uvs = np.stack([uvs[:, 0], 1.0 - uvs[:, 1]], axis=1).astype(np.float32)
-    return RenderMesh(path, tri.astype(np.uint32), indices[corners], corner_point, uvs, n_points)
+    return RenderMesh(path, tri.astype(np.uint32), indices[corners], corner_point, uvs, n_points,
+                      faces)
 
 
 def renderable_meshes(stage: Usd.Stage, time: Usd.TimeCode) -> list[UsdGeom.Mesh]:

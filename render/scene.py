@@ -77,6 +77,29 @@ class _Item:
     key: str
     mesh: RenderMesh
     animated: bool
+    parts: tuple[str, ...] = ()  # the Mitsuba meshes it is drawn as, one a material
+
+
+def _material_parts(prim: Usd.Prim, mesh: RenderMesh, materials: MaterialLibrary):
+    """(triangle mask or None for all, BSDF) per material: each GeomSubset of the
+    materialBind family with a material of its own, then the rest with the mesh's."""
+    from pxr import UsdShade
+
+    subsets = UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets()
+    if not subsets or mesh.triangle_face is None:
+        return [(None, materials.bsdf_for(prim))]
+    left = np.ones(len(mesh.triangles), dtype=bool)
+    parts = []
+    for subset in subsets:
+        bound, _ = UsdShade.MaterialBindingAPI(subset.GetPrim()).ComputeBoundMaterial()
+        faces = np.asarray(subset.GetIndicesAttr().Get() or [], dtype=np.int64)
+        chosen = np.isin(mesh.triangle_face, faces) & left
+        if bound and chosen.any():
+            parts.append((chosen, materials.bsdf_for(subset.GetPrim())))
+            left &= ~chosen
+    if left.any() or not parts:
+        parts.append((left if parts else None, materials.bsdf_for(prim)))
+    return parts
 
 
 class ShotScene:
@@ -127,31 +150,39 @@ class ShotScene:
             lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
             prim = stage.GetPrimAtPath(item.mesh.path)
             cavity = read_cavity(prim, item.mesh.n_points)
-            bsdf = materials.bsdf_for(prim)
-            masked = masked or bsdf.get("type") == "mask"
-            props = mi.Properties()
-            props["bsdf"] = mi.load_dict(with_cavity(bsdf) if cavity is not None else bsdf)
-            m = mi.Mesh(item.key, len(item.mesh.corner_point), len(item.mesh.triangles),
-                        props=props, has_vertex_normals=True,
-                        has_vertex_texcoords=item.mesh.uvs is not None)
-            p = mi.traverse(m)
-            p["faces"] = type(p["faces"])(item.mesh.triangles.ravel())
-            p["vertex_positions"] = type(p["vertex_positions"])(pts.ravel())
-            p["vertex_normals"] = type(p["vertex_normals"])(normals.ravel())
-            if item.mesh.uvs is not None:
-                p["vertex_texcoords"] = type(p["vertex_texcoords"])(item.mesh.uvs.ravel())
+            keys = []
+            for n_part, (mask, bsdf) in enumerate(_material_parts(prim, item.mesh, materials)):
+                masked = masked or bsdf.get("type") == "mask"
+                key = item.key if n_part == 0 else f"{item.key}_p{n_part}"
+                triangles = item.mesh.triangles if mask is None else item.mesh.triangles[mask]
+                props = mi.Properties()
+                props["bsdf"] = mi.load_dict(with_cavity(bsdf) if cavity is not None else bsdf)
+                m = mi.Mesh(key, len(item.mesh.corner_point), len(triangles), props=props,
+                            has_vertex_normals=True,
+                            has_vertex_texcoords=item.mesh.uvs is not None)
+                p = mi.traverse(m)
+                p["faces"] = type(p["faces"])(triangles.ravel())
+                p["vertex_positions"] = type(p["vertex_positions"])(pts.ravel())
+                p["vertex_normals"] = type(p["vertex_normals"])(normals.ravel())
+                if item.mesh.uvs is not None:
+                    p["vertex_texcoords"] = type(p["vertex_texcoords"])(item.mesh.uvs.ravel())
+                if cavity is not None:
+                    shade = cavity[item.mesh.corner_point] ** cavity_exponent
+                    m.add_attribute(CAVITY_ATTRIBUTE, 1, shade.tolist())
+                p.update()
+                scene[key] = m
+                self._mi_meshes[key] = m
+                keys.append(key)
+            item.parts = tuple(keys)
             if cavity is not None:
-                shade = cavity[item.mesh.corner_point] ** cavity_exponent
-                m.add_attribute(CAVITY_ATTRIBUTE, 1, shade.tolist())
                 self.cavity_meshes.append(item.mesh.path)
-            p.update()
-            scene[item.key] = m
-            self._mi_meshes[item.key] = m
         if masked:
             # the path tracer's shadow rays stop at any surface; volpath's pass through the
             # null part of a mask, so a clear cornea or a cut-out card casts no shadow
             scene["integrator"]["image"]["type"] = "volpath"
         cam = find_camera(stage, camera)
+        if cam is None:
+            lo, hi = self._subject_bounds(t0, lo, hi)
         self.view: View = (usd_view(cam, t0, self.to_render, width / height, conform)
                            if cam is not None
                            else framing_view(lo, hi, width / height))
@@ -168,6 +199,22 @@ class ShotScene:
             raise RenderError(f"Mitsuba could not build the scene: {exc}", str(self.path)) from None
         self.params = mi.traverse(self.scene)
         self._float = type(self.params[f"{self.items[0].key}.vertex_positions"])
+
+    def _subject_bounds(self, time: Usd.TimeCode, lo: np.ndarray, hi: np.ndarray):
+        """What the framing camera fits: a body's head and shoulders (from the face's posed
+        landmarks, diviseme.usd.framing), else every mesh (``lo``, ``hi``)."""
+        from diviseme.usd.framing import face_marks, head_region
+
+        posed = {item.mesh.path: self.poser.world_points(item.mesh.path, time)
+                 for item in self.items}
+        marks, _ = face_marks(self.stage, self.stage.GetPseudoRoot(), posed)
+        if not marks:
+            return lo, hi
+        m = self.to_render
+        marks = {n: p @ m[:3, :3] + m[3, :3] for n, p in marks.items()}
+        points = np.concatenate([p @ m[:3, :3] + m[3, :3] for p in posed.values()])
+        region = head_region(points, marks, np.array([0.0, 1.0, 0.0]))  # render space: Y up
+        return (lo, hi) if region is None else (region.min(0), region.max(0))
 
     def _posed(self, item: _Item, time: Usd.TimeCode, weights=None):
         world = self.poser.world_points(item.mesh.path, time, weights)
@@ -194,8 +241,9 @@ class ShotScene:
             if np.array_equal(self._last.get(item.key), pts):
                 continue
             self._last[item.key] = pts
-            self.params[f"{item.key}.vertex_positions"] = self._float(pts.ravel())
-            self.params[f"{item.key}.vertex_normals"] = self._float(normals.ravel())
+            for key in item.parts:
+                self.params[f"{key}.vertex_positions"] = self._float(pts.ravel())
+                self.params[f"{key}.vertex_normals"] = self._float(normals.ravel())
             changed = True
         if changed:
             self.params.update()

@@ -107,3 +107,27 @@ def test_an_opacity_texture_cuts_out_where_its_alpha_is_below_the_threshold(tmp_
     right = row[W // 2 + 3:W // 2 + 8].mean(0)
     assert _redness(left) < 1.3, left
     assert _redness(right) > 3.0, right
+
+
+def test_a_geom_subset_renders_with_its_own_material(tmp_path):
+    """The card's left face is a subset bound to a clear material, its right face the
+    card's own opaque one (an eye's clear cornea on its white shell)."""
+    stage = Usd.Stage.Open(str(_stage(tmp_path / "subset.usda")))
+    card = UsdGeom.Mesh(stage.GetPrimAtPath("/Card"))
+    card.GetPointsAttr().Set([(-12, -12, 0), (0, -12, 0), (0, 12, 0), (-12, 12, 0),
+                              (12, -12, 0), (12, 12, 0)])
+    card.GetFaceVertexCountsAttr().Set([4, 4])
+    card.GetFaceVertexIndicesAttr().Set([0, 1, 2, 3, 1, 4, 5, 2])
+    UsdGeom.PrimvarsAPI(card).GetPrimvar("st").Set([(0, 0), (0.5, 0), (0.5, 1), (0, 1),
+                                                     (1, 0), (1, 1)])
+    _quad(stage, "/Spare", -50.0, 1.0, WHITE, opacity=0.0)  # defines a clear look to bind
+    clear = UsdShade.Material(stage.GetPrimAtPath("/SpareLook"))
+    subset = UsdGeom.Subset.CreateGeomSubset(card, "left", UsdGeom.Tokens.face, [0],
+                                             UsdShade.Tokens.materialBind)
+    UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(clear)
+    stage.GetRootLayer().Save()
+    rgba = FrameRenderer(stage.GetRootLayer().realPath, Settings(W, H, 16, seed=1, threads=1),
+                         choose()).render(0)[0]["RGBA"]
+    row = rgba[H // 2 - 2:H // 2 + 2, :, :3].mean(0)
+    assert _redness(row[W // 2 - 8:W // 2 - 3].mean(0)) > 3.0  # the clear subset: the wall
+    assert _redness(row[W // 2 + 3:W // 2 + 8].mean(0)) < 1.3  # the rest: the white card
