@@ -120,6 +120,27 @@ def test_a_review_frame_shows_the_lit_face_of_the_full_body_character(shot, tmp_
     assert pixels[centre[1] - 20:centre[1] + 5, centre[0] - 12:centre[0] + 12, 3].min() > 0.99
 
 
+@pytest.mark.slow
+def test_without_a_camera_the_render_frames_the_body_by_its_head_and_shoulders(full_body,
+                                                                              tmp_path):
+    from diviseme.render.scene import ShotScene
+    from diviseme.render.variants import activate, choose
+
+    activate(choose())
+    out = tmp_path / "shot.usda"
+    assert diviseme(["say", "Hello.", "--head", str(full_body), "--mapping", "arkit",
+                     "--no-camera", "-o", str(out), "-q"]) == 0
+    scene = ShotScene(out, W, H, 1)
+    assert scene.view.source == "framing camera"
+    stage = scene.stage
+    to_render = render_space(stage)
+    time = Usd.TimeCode(stage.GetStartTimeCode())
+    world = SkelPoser(stage).world_points(CHARACTER + FACE[len("/Character"):], time)
+    face = project(scene.view, world @ to_render[:3, :3] + to_render[3, :3], W, H)
+    share = np.ptp(face[:, 1]) / H
+    assert 0.3 <= share <= 0.9, share  # the whole body would leave the head a fifth of this
+
+
 # ---- what cannot speak: one line, exit 1, nothing written ---------------------------------
 
 def _no_jaw_mapping(folder: Path) -> Path:
