@@ -126,6 +126,16 @@ def test_when_the_head_file_is_missing_then_it_is_named(tmp_path, utterance, cap
     _one_error(capsys, "nope.usda", "no such file")
 
 
+def test_when_the_old_text_name_of_the_bundled_head_is_given_then_the_crate_beside_is_named(
+        repo_root, tmp_path, utterance, capsys):
+    old = repo_root / "sample_stages" / "head" / "head.usda"  # the bundled head is head.usdc
+    assert diviseme(["generate", str(utterance), "--head", str(old),
+                     "-o", str(tmp_path / "shot.usda")]) == 1
+    line = _one_error(capsys, f"{old}: no such file; head.usdc is beside it")
+    assert line.endswith("head.usdc is beside it")
+    assert not (tmp_path / "shot.usda").exists()
+
+
 def test_when_the_head_has_no_skelroot_then_refused(tmp_path, utterance, capsys):
     head = build_head(tmp_path / "head.usda", au_offsets(), skel_root=False)
     assert diviseme(["generate", str(utterance), "--head", str(head),

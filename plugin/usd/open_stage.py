@@ -23,6 +23,15 @@ def tf_reason(exc) -> str:
     return "; ".join(reasons) or "unknown error"
 
 
+def _other_format(path: Path) -> str:
+    """A hint naming the same layer in the other format beside ``path`` (the bundled head
+    was head.usda and is head.usdc), else nothing."""
+    other = {".usda": ".usdc", ".usdc": ".usda"}.get(path.suffix.lower())
+    if other and path.with_suffix(other).is_file():
+        return f"; {path.with_suffix(other).name} is beside it"
+    return ""
+
+
 def open_stage(path: str | Path):
     """Open ``path`` as a Usd.Stage, or raise StageError saying why it cannot be opened."""
     from pxr import Tf, Usd
@@ -30,7 +39,7 @@ def open_stage(path: str | Path):
     path = Path(path)
     where = str(path)
     if not path.exists():
-        raise StageError("no such file", where)
+        raise StageError("no such file" + _other_format(path), where)
     if path.is_dir():
         raise StageError("is a folder, not a USD file", where)
     if path.suffix.lower() not in USD_SUFFIXES:
