@@ -43,7 +43,6 @@ def test_when_23_976_is_given_then_the_rate_is_24000_over_1001():
     ({"source": {"path": "a.json", "voices": "en"}}, "unknown setting source.voices"),
     ({"source": {"path": "a.json"}, "start_frame": "ten"}, "start_frame 'ten' is not a whole number"),
     ({"source": {"path": "a.json"}, "living_head": {"blinks": "maybe"}}, "use true or false"),
-    ({"source": {"kind": "audio", "path": "take.wav"}}, "needs its transcript"),
     ({"source": {"kind": "phonemes"}}, "needs a path"),
     ({"source": {"path": "a.json"}, "method": "magic"}, "use one of diviseme, cohen-massaro"),
     ({"source": {"path": "a.json"}, "living_head": {"seed": -1}}, "must be 0 or more"),

@@ -35,7 +35,8 @@ class Source:
 
     ``kind`` is ``phonemes`` (``path`` is the phoneme file), ``text`` (``text`` is spoken
     with eSpeak NG; ``path``, if given, names the file it was read from in messages) or
-    ``audio`` (``path`` is the recording, ``text`` its transcript).
+    ``audio`` (``path`` is the recording, ``text`` its transcript; without one the phones are
+    recognised from the audio).
     """
 
     kind: str = "phonemes"
@@ -112,8 +113,6 @@ class ShotSettings:
         if s.kind in ("phonemes", "audio") and not s.path:
             raise InputError(f"a {s.kind} source needs a path (the "
                              f"{'phoneme file' if s.kind == 'phonemes' else 'recording'})")
-        if s.kind == "audio" and s.text is None:
-            raise InputError("an audio source needs its transcript (source.text)")
         if str(s.audio_rate).strip().lower() != "native" and not (
                 str(s.audio_rate).strip().isdigit() and 8000 <= int(s.audio_rate) <= 192000):
             raise InputError(f"audio_rate {s.audio_rate!r}: give a rate from 8000 to 192000 Hz "

@@ -66,6 +66,15 @@ def read_source(settings: ShotSettings, log: Log | None = None,
     from ..speech.audio import read_audio
 
     audio = read_audio(s.path)
+    if s.text is None:  # no transcript: the phones are recognised from the audio
+        from ..speech.recognition import recognise
+
+        started = None if audio.duration < 5.0 else (
+            lambda: log(f"recognising the phones of {audio.duration:.2f} s of audio with "
+                        "PocketSphinx (no transcript)"))
+        result = recognise(audio, unknown=s.unknown, source=where or s.path,
+                           min_confidence=s.min_confidence, on_start=started)
+        return Spoken(result.utterance, alignment=result, audio=audio)
     floor = alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
     # a take worth waiting for says so as decoding starts; a short one stays quiet, so a
     # refusal of its transcript is one line

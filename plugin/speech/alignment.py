@@ -179,12 +179,8 @@ def _aligner() -> _Aligner:
     return _Aligner()
 
 
-def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str = "",
-          min_confidence: float = MIN_CONFIDENCE, on_start=None) -> Alignment:
-    """Align ``transcript`` to ``audio`` at phone level; refuse audio that does not match.
-    ``on_start`` is called once the inputs pass their checks, as decoding begins."""
-    where = source or audio.source or None
-    words = transcript_words(transcript)
+def check_take(audio: Audio, where: str | None, purpose: str = "to align the transcript to") -> None:
+    """Refuse a take that is empty, too short or too long to decode, or silent."""
     if audio.frames == 0:
         raise InputError("the audio is empty: no samples", where)
     if audio.duration < 0.1:
@@ -199,8 +195,16 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
     level = audio.rms()
     if level < SILENCE_RMS:
         db = 20 * np.log10(level) if level > 0 else -np.inf
-        raise SpeechError(f"the audio is silent (RMS {db:.0f} dBFS): nothing to align the "
-                          "transcript to", where)
+        raise SpeechError(f"the audio is silent (RMS {db:.0f} dBFS): nothing {purpose}", where)
+
+
+def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str = "",
+          min_confidence: float = MIN_CONFIDENCE, on_start=None) -> Alignment:
+    """Align ``transcript`` to ``audio`` at phone level; refuse audio that does not match.
+    ``on_start`` is called once the inputs pass their checks, as decoding begins."""
+    where = source or audio.source or None
+    words = transcript_words(transcript)
+    check_take(audio, where)
     if on_start is not None:
         on_start()
     pcm = audio.mono().resampled(DECODER_RATE).int16()

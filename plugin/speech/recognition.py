@@ -1,0 +1,152 @@
+"""Recorded dialogue without a transcript to timed phonemes, by PocketSphinx phone recognition.
+
+The US English acoustic model decodes the take as a loop of its phones (PocketSphinx's
+allphone search) weighted by the phone bigram in data/phone-bigram.arpa; the phones become
+SAMPA as the forced aligner's do, stops start at their closures (speech/closures.py), and
+the result is the same Alignment the transcript path gives, with no words. Audio that is not
+speech (noise, music, a tone) is refused: too few of its sounding frames are heard as
+phones, or its level does not rise and fall as syllables do.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from functools import cache
+
+import numpy as np
+
+from ..alphabets import to_sampa
+from ..datafiles import bundled, data_path
+from ..errors import SpeechError
+from ..phonemes import PAUSE
+from ..utterance import Phone, build
+from .alignment import DECODER_RATE, FRAME, Alignment, check_take
+from .audio import Audio
+
+#: decoder labels that are not phones of speech
+_NOT_SPEECH = ("SIL", "(NULL)", "<s>", "</s>", "<sil>")
+
+__all__ = ["recognise", "parameters", "speech_evidence"]
+
+
+def parameters() -> dict:
+    """The recogniser's settings and speech checks (data/recognition.json)."""
+    return bundled("recognition.json", "diviseme.Recognition")
+
+
+class _Recogniser:
+    """One allphone decoder for the process, shared under a lock."""
+
+    def __init__(self):
+        try:
+            import pocketsphinx
+        except ImportError:
+            raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
+        p = parameters()
+        model = pocketsphinx.get_model_path()
+        self.decoder = pocketsphinx.Decoder(
+            hmm=os.path.join(model, "en-us", "en-us"),
+            allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
+            samprate=DECODER_RATE, loglevel="FATAL")
+        self.lock = threading.Lock()
+
+    def phones(self, pcm: bytes) -> list[tuple[str, float, float]]:
+        d = self.decoder
+        with self.lock:
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            return [(s.word, s.start_frame * FRAME, (s.end_frame + 1) * FRAME) for s in d.seg()]
+
+
+@cache
+def _recogniser() -> _Recogniser:
+    return _Recogniser()
+
+
+def _is_speech(label: str) -> bool:
+    return label.upper() not in _NOT_SPEECH and not label.startswith(("+", "["))
+
+
+def speech_evidence(levels: np.ndarray, segments) -> tuple[float, float]:
+    """(confidence, level spread in dB): the share of sounding 10 ms frames that lie in a
+    recognised phone, and the standard deviation of the frame levels."""
+    if len(levels) == 0:
+        return 0.0, 0.0
+    p = parameters()
+    sounding = levels >= np.percentile(levels, 95) - float(p["sounding_within_db"])
+    heard = np.zeros(len(levels), bool)
+    for label, start, end in segments:
+        if _is_speech(label):
+            heard[int(round(start / FRAME)):int(round(end / FRAME))] = True
+    confidence = float(np.sum(heard & sounding) / max(np.sum(sounding), 1))
+    return confidence, float(np.std(levels))
+
+
+def recognise(audio: Audio, *, unknown: str = "error", source: str = "",
+              min_confidence: float | None = None, on_start=None) -> Alignment:
+    """The phones heard in ``audio``, timed; refuse audio that is not speech.
+    ``on_start`` is called once the audio passes its checks, as decoding begins."""
+    where = source or audio.source or None
+    check_take(audio, where, "to recognise")
+    if on_start is not None:
+        on_start()
+    from .closures import DECODER_STOPS, frame_levels, move_to_closures
+
+    segments = _recogniser().phones(audio.mono().resampled(DECODER_RATE).int16())
+    levels = frame_levels(audio)
+    confidence, spread = speech_evidence(levels, segments)
+    p = parameters()
+    floor = float(p["min_confidence"]) if min_confidence is None else min_confidence
+    if confidence < floor:
+        raise SpeechError(f"the audio does not sound like speech: the recogniser hears phones "
+                          f"in {100 * confidence:.0f} % of its sounding frames (speech: "
+                          f"{100 * floor:.0f} % or more); give a recording of dialogue",
+                          where)
+    if spread < float(p["min_level_spread_db"]):
+        raise SpeechError(f"the audio does not sound like speech: its level stays within "
+                          f"{spread:.1f} dB (standard deviation; speech rises and falls by "
+                          f"{p['min_level_spread_db']:g} dB or more, syllable by syllable)",
+                          where)
+    decoder_phones = _merge_pauses([("SIL" if not _is_speech(label) else label, a, b)
+                                    for label, a, b in segments], audio.duration)
+    phones: list[Phone] = []
+    for label, t0, t1 in decoder_phones:
+        if label == "SIL":
+            phones.append(Phone(PAUSE, t0, t1, label=label, where=f"{t0:.2f} s"))
+            continue
+        parts = to_sampa(label, "arpabet")
+        step = (t1 - t0) / max(len(parts), 1)
+        for k, (symbol, stress) in enumerate(parts):
+            phones.append(Phone(symbol, t0 + k * step, t0 + (k + 1) * step, stress=stress,
+                                label=label, where=f"{label} {t0:.2f}-{t1:.2f} s"))
+    phones = move_to_closures(phones, levels)
+    decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
+    utterance = build(phones, source=source or audio.source or "sync", unknown=unknown,
+                      meta={"aligner": "pocketsphinx-allphone",
+                            "confidence": round(confidence, 4)})
+    return Alignment(utterance, (), tuple(decoder_phones), confidence)
+
+
+def _merge_pauses(segments, duration: float) -> list[tuple[str, float, float]]:
+    """Gap-free segments from 0 to ``duration``, neighbouring pauses joined into one."""
+    out: list[tuple[str, float, float]] = []
+    t = 0.0
+    for label, a, b in segments:
+        a, b = max(a, t), min(b, duration)
+        if b <= a + 1e-9:
+            continue
+        if a > t + 1e-9:
+            out.append(("SIL", t, a))
+        if label == "SIL" and out and out[-1][0] == "SIL":
+            out[-1] = ("SIL", out[-1][1], b)
+        else:
+            out.append((label, a, b))
+        t = b
+    if t < duration - 1e-9:
+        if out and out[-1][0] == "SIL":
+            out[-1] = ("SIL", out[-1][1], duration)
+        else:
+            out.append(("SIL", t, duration))
+    return out
