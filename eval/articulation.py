@@ -153,6 +153,8 @@ def evaluate(head: Path, work: Path) -> dict:
         report["recordings"].append(entry)
     for path in NO_AUDIO:
         report["skipped"].append({"name": Path(path).name, "why": "no audio to sync"})
+    report["audio_only"] = [audio_only(rec, head, work) for rec in RECORDINGS
+                            if (DATA / rec["audio"]).is_file() and (DATA / rec["reference"]).is_file()]
     harvard_text = DATA / "audio" / "harvard-sentences-list30.txt"
     texts = {"say-clusters": CLUSTERS}
     if harvard_text.is_file():
@@ -167,6 +169,34 @@ def evaluate(head: Path, work: Path) -> dict:
             tracks = generate(utterance, fps=fps)
             report["rows"] += _rows(name, fps, _judge(tracks, phones, head, work / f"{name}-{fps}"))
     return report
+
+
+def audio_only(rec: dict, head: Path, work: Path) -> dict:
+    """``sync`` without the transcript: the recognised phones' boundaries against the
+    reference, and the mouth at the frame nearest every reference bilabial's centre (all of
+    them, whatever the recogniser heard there) judged closed or not."""
+    from diviseme.generator import generate
+    from diviseme.measure.check import Phone
+    from diviseme.readers import read_utterance
+    from diviseme.speech.audio import read_audio
+    from diviseme.speech.recognition import recognise
+
+    t0 = time.perf_counter()
+    result = recognise(read_audio(DATA / rec["audio"]), source=str(DATA / rec["audio"]))
+    reference = read_utterance(DATA / rec["reference"])
+    bilabials = [Phone(p.symbol, p.start, p.end, 1) for p in reference.phones
+                 if p.symbol in ("p", "b", "m")]
+    entry = {"name": rec["name"], "reference": rec["aligner"],
+             "boundaries": _boundaries(reference, result),
+             "confidence": round(result.confidence, 3), "bilabials": {}}
+    for fps in FPS_REAL:
+        tracks = generate(result.utterance, fps=fps)
+        judged = [j for j in _judge(tracks, bilabials, head, work / f"{rec['name']}-audio-{fps}")
+                  if j.class_name == "bilabial" and j.rule == "range"]
+        entry["bilabials"][str(fps)] = {"judged": len(judged),
+                                        "closed": sum(j.ok for j in judged)}
+    entry["seconds"] = round(time.perf_counter() - t0, 2)
+    return entry
 
 
 def _targets() -> dict:
@@ -184,6 +214,14 @@ def apply_targets(report: dict) -> bool:
         row["target"] = target
         row["ok"] = row["share"] >= target
         ok &= row["ok"]
+    aim = targets["audio_only"]
+    for entry in report.get("audio_only", []):
+        if entry["name"] not in aim["recordings"]:
+            continue
+        closed = [b["closed"] / b["judged"] for b in entry["bilabials"].values() if b["judged"]]
+        entry["ok"] = (min(closed, default=0.0) >= aim["bilabial_closed"] and
+                       entry["boundaries"]["within_50ms"]["share"] >= aim["within_50ms"])
+        ok &= entry["ok"]
     return ok
 
 
@@ -202,6 +240,30 @@ def print_table(report: dict, out=sys.stdout) -> None:
               file=out)
     for s in report["skipped"]:
         print(f"  {s['name']:<16} skipped: {s['why']}", file=out)
+    transcript = {r["name"]: r for r in report["recordings"]}
+    aim = _targets()["audio_only"]
+    print("\nwithout the transcript (sync AUDIO alone: phones recognised) beside the "
+          "transcript; bilabials: mouth closed at the reference's bilabial centres, all of them:",
+          file=out)
+    for entry in report.get("audio_only", []):
+        for fps, b in entry["bilabials"].items():
+            with_text = [r for r in report["rows"] if r["source"] == entry["name"]
+                         and str(r["fps"]) == fps and r["class"] == "bilabial"
+                         and " " not in r["quantity"]]
+            text = (f"{with_text[0]['met']}/{with_text[0]['judged']}" if with_text else "-")
+            w50 = entry["boundaries"]["within_50ms"]
+            t50 = transcript.get(entry["name"], {}).get("boundaries", {}).get("within_50ms", {})
+            judged = entry["name"] in aim["recordings"]
+            print(f"  {entry['name']:<16} {fps} fps  audio only: bilabials closed "
+                  f"{b['closed']}/{b['judged']} ({100 * b['closed'] / max(b['judged'], 1):.0f} %), "
+                  f"boundaries within 50 ms {w50['hits']}/{w50['boundaries']} "
+                  f"({100 * w50['share']:.1f} %), confidence {entry['confidence']:.2f}  |  "
+                  f"with the transcript: bilabials {text}, boundaries "
+                  f"{100 * t50.get('share', float('nan')):.1f} %"
+                  + (f"  |  target {100 * aim['bilabial_closed']:.0f} % / "
+                     f"{100 * aim['within_50ms']:.0f} % {'' if entry.get('ok') else 'MISSED'}"
+                     if judged else ""), file=out)
+    print(f"  Rhubarb Lip Sync (published, comparable speech): {aim['rhubarb']}", file=out)
     print("\narticulation at the frame nearest each phone centre (reference phones for "
           "recordings, eSpeak NG's for say):", file=out)
     print(f"  {'source':<20} {'fps':>3} {'class':<15} {'quantity':<14} {'range':<9} "

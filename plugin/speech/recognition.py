@@ -11,8 +11,6 @@ phones, or its level does not rise and fall as syllables do.
 from __future__ import annotations
 
 import os
-import threading
-from functools import cache
 
 import numpy as np
 
@@ -35,34 +33,27 @@ def parameters() -> dict:
     return bundled("recognition.json", "diviseme.Recognition")
 
 
-class _Recogniser:
-    """One allphone decoder for the process, shared under a lock."""
+def _decode(pcm: bytes) -> list[tuple[str, float, float]]:
+    """(decoder label, start, end) of each segment the phone loop hears in 16 kHz PCM.
 
-    def __init__(self):
-        try:
-            import pocketsphinx
-        except ImportError:
-            raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
-        p = parameters()
-        model = pocketsphinx.get_model_path()
-        self.decoder = pocketsphinx.Decoder(
-            hmm=os.path.join(model, "en-us", "en-us"),
-            allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
-            samprate=DECODER_RATE, loglevel="FATAL")
-        self.lock = threading.Lock()
-
-    def phones(self, pcm: bytes) -> list[tuple[str, float, float]]:
-        d = self.decoder
-        with self.lock:
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
-            return [(s.word, s.start_frame * FRAME, (s.end_frame + 1) * FRAME) for s in d.seg()]
-
-
-@cache
-def _recogniser() -> _Recogniser:
-    return _Recogniser()
+    A fresh decoder for every take (a quarter of a second to load): PocketSphinx carries its
+    noise and cepstral-mean estimates from one utterance to the next, so a take decoded after
+    white noise measured other phones than the same take decoded first.
+    """
+    try:
+        import pocketsphinx
+    except ImportError:
+        raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
+    p = parameters()
+    model = pocketsphinx.get_model_path()
+    d = pocketsphinx.Decoder(
+        hmm=os.path.join(model, "en-us", "en-us"),
+        allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
+        samprate=DECODER_RATE, loglevel="FATAL")
+    d.start_utt()
+    d.process_raw(pcm, full_utt=True)
+    d.end_utt()
+    return [(s.word, s.start_frame * FRAME, (s.end_frame + 1) * FRAME) for s in d.seg()]
 
 
 def _is_speech(label: str) -> bool:
@@ -94,7 +85,7 @@ def recognise(audio: Audio, *, unknown: str = "error", source: str = "",
         on_start()
     from .closures import DECODER_STOPS, frame_levels, move_to_closures
 
-    segments = _recogniser().phones(audio.mono().resampled(DECODER_RATE).int16())
+    segments = _decode(audio.mono().resampled(DECODER_RATE).int16())
     levels = frame_levels(audio)
     confidence, spread = speech_evidence(levels, segments)
     p = parameters()
