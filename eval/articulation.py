@@ -257,7 +257,7 @@ def print_table(report: dict, out=sys.stdout) -> None:
             print(f"  {entry['name']:<16} {fps} fps  audio only: bilabials closed "
                   f"{b['closed']}/{b['judged']} ({100 * b['closed'] / max(b['judged'], 1):.0f} %), "
                   f"boundaries within 50 ms {w50['hits']}/{w50['boundaries']} "
-                  f"({100 * w50['share']:.1f} %), confidence {entry['confidence']:.2f}  |  "
+                  f"({100 * w50['hits'] / max(w50['boundaries'], 1):.1f} %), confidence {entry['confidence']:.2f}  |  "
                   f"with the transcript: bilabials {text}, boundaries "
                   f"{100 * t50.get('share', float('nan')):.1f} %"
                   + (f"  |  target {100 * aim['bilabial_closed']:.0f} % / "
