@@ -116,7 +116,7 @@ def test_when_a_take_is_synced_without_text_then_the_textgrid_holds_the_recognis
     assert [p.symbol for p in back.phones if p.symbol != PAUSE] == \
         [p.symbol for p in again.phones if p.symbol != PAUSE]
     assert back.phones[-1].end == pytest.approx(again.phones[-1].end, abs=1e-6)
-    assert (tmp_path / "shot.anim.usda").is_file()
+    assert (tmp_path / "shot.anim.usdc").is_file()
 
 
 def test_when_an_audio_source_has_no_transcript_then_the_settings_accept_it():
