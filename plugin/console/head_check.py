@@ -9,7 +9,7 @@ it drives the head through and why: the head's own AU names, else the bundled ma
 path and advice. Exit status 1 if there is any error, else 0 (warnings alone pass).
 
 examples:
-  diviseme head check sample_stages/head/head.usda
+  diviseme head check sample_stages/head/head.usdc
   diviseme head check avatar.usdc --mapping arkit
   diviseme head check vrm-avatar.usdc --mapping vowels
   diviseme head check avatar.usdc --mapping arkit --json
