@@ -205,7 +205,7 @@ def load_mapping(spec: str | Path, au_names: list[str] | None = None) -> Mapping
                 for v in table.values()):
             problems.append(f"{key}: expected {{shape: [names]}}")
             table = {}
-        problems += [f"{key}: {k!r} is not a shape the mapping uses" for k in table if k not in used]
+        # entries for shapes the mapping no longer names (a copy edited down) match nothing
         names[key] = {k: tuple(v) for k, v in table.items() if k in used}
     if problems:
         raise StageError(f"{len(problems)} problem(s) in the mapping:\n  " + "\n  ".join(problems),
