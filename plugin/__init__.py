@@ -1,10 +1,10 @@
 """diviseme: di-viseme lip sync for USD pipelines (Breen, Bowers & Welsh)."""
 
-from .usd import placement as _placement
-from .usd import registration as _schema_registration
+from .usd import pxr_ready as _pxr_ready
 
-_schema_registration.register()
-_placement.add_search_path()  # before anything resolves an asset: the bundled head's folder
+# USD loads only when something imports pxr; the schema and the bundled head's search
+# path are set up then, before any stage is read
+_pxr_ready.install()
 
 __version__ = "0.1.0"
 

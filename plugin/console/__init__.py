@@ -34,11 +34,31 @@ COMMANDS = {
 
 
 def _summary(module_name: str) -> str:
+    """The first line of a command module's docstring, read from its source: importing
+    every command (and the USD libraries behind them) only to list them took a third of
+    a second and over 100 MiB."""
+    import ast
+    import importlib.util
+    import tokenize
+
     try:
-        module = importlib.import_module(f"diviseme.console.{module_name}")
+        spec = importlib.util.find_spec(f"diviseme.console.{module_name}")
     except ImportError:
+        spec = None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
         return "(not available in this build)"
-    return (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
+    try:
+        with tokenize.open(spec.origin) as f:
+            for token in tokenize.generate_tokens(f.readline):
+                if token.type in (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE):
+                    continue
+                if token.type != tokenize.STRING:
+                    return ""
+                doc = ast.literal_eval(token.string)
+                return doc.strip().splitlines()[0] if doc.strip() else ""
+    except (OSError, SyntaxError, ValueError, tokenize.TokenError):
+        return ""
+    return ""
 
 
 def usage() -> str:

@@ -65,7 +65,13 @@ class Alignment:
 
 
 class _Aligner:
-    """One PocketSphinx decoder for the process (loading the model takes a few tenths of a second)."""
+    """One PocketSphinx decoder for the process, holding only the words it has been given.
+
+    Loading all of CMUdict's 134,000 words and the unused language model took a third of
+    a second; each line's words are looked up in the file instead (speech/cmudict.py) and added
+    with their alternate pronunciations, in the file's order, so the search is the one
+    the whole dictionary gave.
+    """
 
     def __init__(self):
         try:
@@ -75,8 +81,8 @@ class _Aligner:
         model = pocketsphinx.get_model_path()
         self.decoder = pocketsphinx.Decoder(
             hmm=os.path.join(model, "en-us", "en-us"),
-            dict=os.path.join(model, "en-us", "cmudict-en-us.dict"),
-            samprate=DECODER_RATE, loglevel="FATAL",
+            # no language model: alignment searches the transcript's own word graph
+            dict=os.devnull, lm=None, samprate=DECODER_RATE, loglevel="FATAL",
             beam=_BEAM, wbeam=_BEAM, pbeam=_BEAM, silprob=_SILPROB,
             # the lattice pass can hand the phone pass words shorter than their HMMs
             bestpath=False,
@@ -84,15 +90,19 @@ class _Aligner:
         self.lock = threading.Lock()
 
     def ensure_words(self, words: list[str]) -> dict[str, list[str]]:
-        added: dict[str, list[str]] = {}
-        for word in dict.fromkeys(words):
-            if self.decoder.lookup_word(word) is None:
-                added[word] = pronounce(word)
-        for n, (word, phones) in enumerate(added.items()):
+        """Add the words the decoder lacks; those CMUdict lacks too (pronounced by eSpeak NG)."""
+        from .cmudict import entries
+
+        missing = [w for w in dict.fromkeys(words) if self.decoder.lookup_word(w) is None]
+        found = entries(missing)
+        lines = [line for word in missing for line in found.get(word, ())]
+        added: dict[str, list[str]] = {w: pronounce(w) for w in missing if w not in found}
+        lines += [(word, " ".join(phones)) for word, phones in added.items()]
+        for n, (word, phones) in enumerate(lines):
             try:
-                self.decoder.add_word(word, " ".join(phones), update=n == len(added) - 1)
+                self.decoder.add_word(word, phones, update=n == len(lines) - 1)
             except RuntimeError:
-                raise SpeechError(f"the decoder refused the pronunciation {' '.join(phones)} "
+                raise SpeechError(f"the decoder refused the pronunciation {phones} "
                                   f"for {word!r}") from None
         return added
 

@@ -10,49 +10,13 @@ from pathlib import Path
 from pxr import Sdf
 
 from ..errors import StageError
+from .pxr_ready import SAMPLE_HEAD_ID, SEARCH_VARIABLE, add_search_path, sample_head_folder
 
 WORLD = Sdf.Path("/World")
-#: The bundled head's identifier: a search-path asset path (no ./ or ../), resolved by USD's
-#: default resolver through the folder ``add_search_path`` (and ``diviseme env``) adds.
-SAMPLE_HEAD_ID = "diviseme_sample_head.usda"
-SEARCH_VARIABLE = "PXR_AR_DEFAULT_SEARCH_PATH"
 HEAD_COPY_FOLDER = "head"
 
-__all__ = ["WORLD", "SAMPLE_HEAD_ID", "sample_head_folder", "add_search_path",
+__all__ = ["WORLD", "SAMPLE_HEAD_ID", "SEARCH_VARIABLE", "sample_head_folder", "add_search_path",
            "character_path", "copy_head", "head_asset", "author_character", "file_hash"]
-
-
-def sample_head_folder() -> Path | None:
-    """The folder holding the bundled head and its search-path identifier, None if absent.
-
-    A checkout (and an editable install) keeps it in ``sample_stages/head``, a wheel in
-    ``diviseme/sample_head``; found from this file so ``import diviseme`` stays light.
-    """
-    package = Path(__file__).resolve().parents[1]
-    for folder in (package.parent / "sample_stages" / "head", package / "sample_head"):
-        if (folder / SAMPLE_HEAD_ID).is_file():
-            return folder
-    return None
-
-
-def add_search_path() -> bool:
-    """Put the bundled head's folder on USD's default search path, before any resolve.
-
-    ``Ar.DefaultResolver.SetDefaultSearchPath`` only takes effect before the resolver is
-    first made, so ``import diviseme`` calls this; other hosts get the same folder from
-    ``PXR_AR_DEFAULT_SEARCH_PATH`` (``diviseme env`` prints the line).
-    """
-    folder = sample_head_folder()
-    if folder is None:
-        return False
-    try:
-        from pxr import Ar
-    except ImportError:  # pragma: no cover - usd-core absent
-        return False
-    current = [p for p in os.environ.get(SEARCH_VARIABLE, "").split(os.pathsep) if p]
-    if str(folder) not in current:
-        Ar.DefaultResolver.SetDefaultSearchPath([*current, str(folder)])
-    return True
 
 
 def character_path(prim_path: str | None, head_name: str, taken=()) -> Sdf.Path:
