@@ -28,7 +28,7 @@ class Spoken:
     utterance: object  # diviseme.utterance.Utterance
     speech: object | None = None  # diviseme.speech.synthesis.Speech (text sources)
     alignment: object | None = None  # diviseme.speech.alignment.Alignment (audio sources)
-    audio: object | None = None  # the recording as diviseme.speech.audio.Audio (audio sources)
+    audio: object | None = None  # the recording as diviseme.speech.take.Take (audio sources)
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,9 @@ def read_source(settings: ShotSettings, log: Log | None = None,
                        source=where or s.path or "text argument")
         return Spoken(speech.utterance, speech=speech)
     from ..speech import alignment
-    from ..speech.audio import read_audio
+    from ..speech.take import read_take
 
-    audio = read_audio(s.path)
+    audio = read_take(s.path)  # a block at a time: a long take's samples are never all held
     floor = alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
     # a take worth waiting for says so as decoding starts; a short one stays quiet, so a
     # refusal of its transcript is one line
@@ -78,7 +78,7 @@ def read_source(settings: ShotSettings, log: Log | None = None,
         log(f"not in the dictionary: {word!r}, pronounced {' '.join(phones)} (from eSpeak NG)")
     for warning in result.warnings:
         log(f"warning: {warning}")
-    return Spoken(result.utterance, alignment=result, audio=audio)
+    return Spoken(result.utterance, alignment=result, audio=audio.light())
 
 
 def living_head_options(head: LivingHead) -> dict | None:
@@ -155,7 +155,6 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
     written atomically and nothing is left when any step fails. Status lines go to ``log``.
     """
     from ..atomic import provisional
-    from ..usd.shot import write_shot
 
     log = log or _quiet
     shot = Path(output)
@@ -179,6 +178,8 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
         audio = s.path
 
     def write(audio_file):
+        from ..usd.shot import write_shot  # USD loads after the alignment's peak, not with it
+
         return write_shot(tracks, shot, head=settings.head, layer=layer, audio=audio_file,
                           text=text, mapping=settings.mapping, camera=settings.camera,
                           skel_root=settings.skel_root, prim_path=settings.prim_path,

@@ -16,6 +16,7 @@ from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
+from .take import Take
 
 #: The acoustic model's input rate and frame rate.
 DECODER_RATE = 16000
@@ -189,10 +190,12 @@ def _aligner() -> _Aligner:
     return _Aligner()
 
 
-def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str = "",
+def align(audio: Audio | Take, transcript: str, *, unknown: str = "error", source: str = "",
           min_confidence: float = MIN_CONFIDENCE, on_start=None) -> Alignment:
     """Align ``transcript`` to ``audio`` at phone level; refuse audio that does not match.
-    ``on_start`` is called once the inputs pass their checks, as decoding begins."""
+    ``on_start`` is called once the inputs pass their checks, as decoding begins. A Take
+    (speech/take.py) brings its 16 kHz PCM and levels read a block at a time."""
+    audio = audio if isinstance(audio, Take) else Take.of(audio)
     where = source or audio.source or None
     words = transcript_words(transcript)
     if audio.frames == 0:
@@ -213,7 +216,7 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
                           "transcript to", where)
     if on_start is not None:
         on_start()
-    pcm = audio.mono().resampled(DECODER_RATE).int16()
+    pcm = audio.pcm
     aligner = _aligner()
     with aligner.lock:
         added = aligner.ensure_words(words)
@@ -229,7 +232,7 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
     return _result(found, audio, added, transcript, unknown, source, min_confidence)
 
 
-def _result(found, audio: Audio, added, transcript: str, unknown: str, source: str,
+def _result(found, audio: Take, added, transcript: str, unknown: str, source: str,
             min_confidence: float) -> Alignment:
     phones: list[Phone] = []
     decoder_phones: list[tuple[str, float, float]] = []
@@ -272,10 +275,10 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
     if phones and phones[-1].end < audio.duration - 1e-6:
         phones.append(Phone(PAUSE, phones[-1].end, audio.duration, where="end of audio"))
     # stops start at their closure, not at the burst the decoder fits (speech/closures.py)
-    from .closures import DECODER_STOPS, frame_levels, move_to_closures
+    from .closures import DECODER_STOPS, move_to_closures
     from .stress import mark_stress
 
-    levels = frame_levels(audio)
+    levels = audio.levels
     phones = move_to_closures(phones, levels)
     decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
     total = sum(d for _, d in scores)

@@ -88,6 +88,15 @@ def read_audio(path: str | os.PathLike, max_seconds: float | None = MAX_TAKE_SEC
     before its samples are read.
     """
     path = Path(path)
+    info, kind = checked_source(path, max_seconds)
+    if info is None and kind != "WAV":
+        return _read_with_ffmpeg(path)  # a format libsndfile does not read
+    return read_wav(path) if kind == "WAV" else _read_soundfile(path, "audio")
+
+
+def checked_source(path: Path, max_seconds: float | None) -> tuple[object | None, str]:
+    """What read_audio checks before it reads: (libsndfile's header information or None,
+    "WAV" or "audio"); a folder, a missing file or a take too long is refused here."""
     refuse_special(path)
     if path.is_dir():
         raise InputError("is a folder, not an audio file", str(path))
@@ -97,14 +106,17 @@ def read_audio(path: str | os.PathLike, max_seconds: float | None = MAX_TAKE_SEC
         head = f.read(12)
     is_wav = head[:4] in (b"RIFF", b"RIFX") or path.suffix.lower() == ".wav"
     info = _info(path)
-    if info is None and not is_wav:
-        return _read_with_ffmpeg(path)  # a format libsndfile does not read
-    seconds = info.frames / info.samplerate if info is not None and info.samplerate else None
+    kind = "WAV" if is_wav else "audio"
+    if info is None:
+        return None, kind
+    seconds = info.frames / info.samplerate if info.samplerate else None
     if max_seconds is not None and seconds is not None and seconds > max_seconds:
         raise InputError(f"the take is {seconds / 60:.1f} minutes long; at most "
                          f"{max_seconds / 60:g} minutes are aligned at once (split it at a "
                          "pause and sync the parts)", str(path))
-    return read_wav(path) if is_wav else _read_soundfile(path, "audio")
+    if is_wav:
+        _check_wav_header(path)
+    return info, kind
 
 
 def _info(path: Path):
@@ -129,6 +141,11 @@ def read_wav(path: str | os.PathLike) -> Audio:
     """Read a PCM (8 to 32-bit) or float (32, 64-bit) WAV, plain or WAVE_FORMAT_EXTENSIBLE."""
     path = Path(path)
     refuse_special(path)
+    _check_wav_header(path)
+    return _read_soundfile(path, "WAV")
+
+
+def _check_wav_header(path: Path) -> None:
     try:
         with open(path, "rb") as f:
             head = f.read(12)
@@ -137,7 +154,6 @@ def read_wav(path: str | os.PathLike) -> Audio:
     if len(head) < 12 or head[:4] not in (b"RIFF", b"RIFX", b"RF64") or head[8:12] != b"WAVE":
         raise InputError("not a WAV file: no RIFF/WAVE header (expected a PCM or float WAV)",
                          str(path))
-    return _read_soundfile(path, "WAV")
 
 
 def _read_soundfile(path: Path, kind: str) -> Audio:

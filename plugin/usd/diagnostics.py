@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -40,23 +41,42 @@ class Diagnostics:
 
 @contextlib.contextmanager
 def held_diagnostics(show: bool = False) -> Iterator[Diagnostics]:
-    """Trap USD diagnostics posted on this thread; dropped after the block unless ``show``."""
-    try:
-        from pxr import Tf
-    except ImportError:  # pragma: no cover - pxr is a dependency
-        yield Diagnostics()
-        return
+    """Trap USD diagnostics posted on this thread; dropped after the block unless ``show``.
+
+    When USD is not loaded yet the trap is set as pxr's first import on this thread
+    finishes (diviseme.usd.pxr_ready), so a command that never reads a stage never loads it.
+    """
     found = Diagnostics()
-    with Tf.DiagnosticTrap() as trap:
-        found.trap = trap
+    thread = threading.get_ident()
+    traps: list = []
+
+    def start():
+        if threading.get_ident() != thread:
+            return  # a trap holds one thread's diagnostics; another thread's are its own
         try:
-            yield found
-        finally:
+            from pxr import Tf
+        except ImportError:  # pragma: no cover - pxr is a dependency
+            return
+        holder = Tf.DiagnosticTrap()
+        found.trap = holder.__enter__()
+        traps.append((holder, found.trap))
+
+    from .pxr_ready import forget, when_ready
+
+    if not when_ready(start):
+        start()
+    try:
+        yield found
+    finally:
+        forget(start)
+        if traps:
+            holder, trap = traps[0]
             found.warnings = [d.commentary for d in trap.GetWarnings()]
             found.errors = [d.commentary for d in trap.GetErrors()]
             found.trap = None
             if not show:
                 trap.Clear()
+            holder.__exit__(None, None, None)
 
 
 def write_failure(reason: str, target) -> StageError:

@@ -21,10 +21,12 @@ SAMPLE_HEAD_ID = "diviseme_sample_head.usda"
 SEARCH_VARIABLE = "PXR_AR_DEFAULT_SEARCH_PATH"
 
 __all__ = ["SAMPLE_HEAD_ID", "SEARCH_VARIABLE", "sample_head_folder", "add_search_path",
-           "install", "ready"]
+           "install", "ready", "when_ready", "forget"]
 
 _lock = threading.Lock()
 _done = False
+#: called once with no arguments right after the schema is registered (when_ready)
+_waiting: list = []
 
 
 def sample_head_folder() -> Path | None:
@@ -72,6 +74,24 @@ def ready() -> None:
 
     registration.register()
     add_search_path()
+    while _waiting:
+        _waiting.pop(0)()
+
+
+def when_ready(callback) -> bool:
+    """Call ``callback()`` as pxr finishes loading; False (and no call) when it is loaded already."""
+    with _lock:
+        if _done:
+            return False
+        _waiting.append(callback)
+        return True
+
+
+def forget(callback) -> None:
+    """Drop a ``when_ready`` callback that has not run."""
+    with _lock:
+        if callback in _waiting:
+            _waiting.remove(callback)
 
 
 class _ThenReady:
