@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from diviseme.errors import InputError
+from diviseme.speech import polyphase
 from diviseme.speech import take as take_module
 from diviseme.speech.audio import read_audio, resample, write_wav
-from diviseme.speech.take import Take, read_take, resample_pieces
+from diviseme.speech.polyphase import kaiser_lowpass, resample_pieces, upfirdn
+from diviseme.speech.take import Take, read_take
 
 
 @pytest.fixture(scope="module")
@@ -28,12 +30,25 @@ def _same(path):
 @pytest.mark.parametrize("rate", [48000, 44100, 22050, 8000, 11025, 32000])
 def test_when_a_take_is_resampled_in_pieces_then_every_sample_equals_resample_poly(
         harvard, rate, monkeypatch):
-    monkeypatch.setattr(take_module, "_PIECE", 997)  # many pieces, none aligned to anything
+    monkeypatch.setattr(polyphase, "PIECE", 997)  # many pieces, none aligned to anything
     x = resample(harvard.samples[:16000 * 6], 16000, rate)
     whole = resample(x, rate, 16000)
     pieces = np.concatenate(list(resample_pieces(lambda a, b: x[a:b], len(x), rate, 16000)))
     assert pieces.dtype == np.float32 and len(pieces) == len(whole) == 96000
     assert np.array_equal(pieces, whole)
+
+
+@pytest.mark.parametrize("up,down", [(1, 3), (160, 441), (2, 1), (1, 2), (2, 3), (441, 160)])
+def test_the_numpy_filter_and_upfirdn_are_scipys_to_the_last_bit(up, down):
+    from scipy.signal import firwin
+    from scipy.signal import upfirdn as scipy_upfirdn
+
+    taps = 2 * 10 * max(up, down) + 1
+    h = kaiser_lowpass(taps, 1.0 / max(up, down))
+    assert np.array_equal(h, firwin(taps, 1.0 / max(up, down), window=("kaiser", 5.0)))
+    x = np.random.default_rng(25).standard_normal(5000)
+    ours, theirs = upfirdn(h * up, x, up, down), scipy_upfirdn(h * up, x, up, down)
+    assert ours.shape == theirs.shape and np.array_equal(ours, theirs)
 
 
 def test_when_a_16k_mono_take_is_streamed_then_pcm_levels_and_rms_are_those_of_the_whole(

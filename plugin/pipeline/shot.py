@@ -78,7 +78,9 @@ def read_source(settings: ShotSettings, log: Log | None = None,
         log(f"not in the dictionary: {word!r}, pronounced {' '.join(phones)} (from eSpeak NG)")
     for warning in result.warnings:
         log(f"warning: {warning}")
-    return Spoken(result.utterance, alignment=result, audio=audio.light())
+    audio = audio.light()  # the PCM and levels were the alignment's; the shot needs the length
+    alignment.release()  # the decoder's tables go back before the shot is written
+    return Spoken(result.utterance, alignment=result, audio=audio)
 
 
 def living_head_options(head: LivingHead) -> dict | None:

@@ -190,6 +190,22 @@ def _aligner() -> _Aligner:
     return _Aligner()
 
 
+def release() -> None:
+    """Drop the process's decoder and give the memory it held back to the system.
+
+    After a long take the decoder keeps its search tables (44 MiB for a minute); a
+    one-shot sync drops them before USD loads, so the two peaks do not add up. The next
+    alignment makes a new decoder, in about 15 ms now that it loads no dictionary.
+    """
+    _aligner.cache_clear()
+    try:  # freed C memory stays in the process until the allocator trims it (glibc)
+        import ctypes
+
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 def align(audio: Audio | Take, transcript: str, *, unknown: str = "error", source: str = "",
           min_confidence: float = MIN_CONFIDENCE, on_start=None) -> Alignment:
     """Align ``transcript`` to ``audio`` at phone level; refuse audio that does not match.

@@ -11,7 +11,6 @@ same filter window), while memory holds one block and the 16-bit PCM (2 bytes a 
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 from functools import cached_property
 from pathlib import Path
 
@@ -19,18 +18,16 @@ import numpy as np
 
 from ..errors import InputError
 from .audio import BLOCK, Audio, checked_source
+from .polyphase import resample_pieces
 
-#: Resampled samples computed at a time (16 s at 16 kHz).
-_PIECE = 1 << 18
-
-__all__ = ["Take", "read_take", "resample_pieces"]
+__all__ = ["Take", "read_take"]
 
 
 class Take:
     """What the aligner reads of a recording: its length, level, 16 kHz PCM and 10 ms levels."""
 
     def __init__(self, frames: int, rate: int, source: str = "", *, rms: float | None = None,
-                 pcm: bytes | None = None, levels: np.ndarray | None = None,
+                 pcm: bytes | bytearray | None = None, levels: np.ndarray | None = None,
                  audio: Audio | None = None):
         self.frames, self.rate, self.source = int(frames), int(rate), source
         self._audio = audio
@@ -63,7 +60,7 @@ class Take:
         return self.level
 
     @cached_property
-    def pcm(self) -> bytes:
+    def pcm(self) -> bytes | bytearray:
         """Mono 16-bit PCM at the decoder's 16 kHz."""
         return self._audio.mono().resampled(DECODER_RATE).int16()
 
@@ -89,48 +86,6 @@ def _mono(block: np.ndarray) -> np.ndarray:
 def _int16(x: np.ndarray) -> bytes:
     """Audio.int16 of mono samples."""
     return (np.round(np.clip(x, -1.0, 1.0) * 32767.0)).astype("<i2").tobytes()
-
-
-def _upfirdn_length(len_h: int, len_x: int, up: int, down: int) -> int:
-    """The length of scipy's upfirdn output for these sizes."""
-    padded = len_x + (len_h + (-len_h % up)) // up - 1
-    return -(-(padded * up) // down)
-
-
-def resample_pieces(read, n_in: int, rate_in: int, rate_out: int):
-    """scipy's resample_poly of the ``n_in`` samples ``read(a, b)`` returns, in pieces.
-
-    The filter, padding and kept span are resample_poly's own; each piece is upfirdn over
-    the input the piece's filter windows cover, starting at a multiple of ``down`` so the
-    polyphase phases line up, which gives every output the same products summed in the
-    same order as one call over the whole signal.
-    """
-    from scipy.signal import firwin, upfirdn
-
-    ratio = Fraction(int(rate_out), int(rate_in))
-    up, down = ratio.numerator, ratio.denominator
-    n_out = -(-(n_in * up) // down)
-    max_rate = max(up, down)
-    half_len = 10 * max_rate
-    h = firwin(2 * half_len + 1, 1.0 / max_rate, window=("kaiser", 5.0)).astype(np.float64)
-    h *= up
-    n_pre_pad = down - half_len % down
-    n_post_pad = 0
-    n_pre_remove = (half_len + n_pre_pad) // down
-    while _upfirdn_length(len(h) + n_pre_pad + n_post_pad, n_in, up, down) < n_out + n_pre_remove:
-        n_post_pad += 1
-    h = np.concatenate((np.zeros(n_pre_pad), h, np.zeros(n_post_pad)))
-    for k0 in range(n_pre_remove, n_pre_remove + n_out, _PIECE):
-        k1 = min(k0 + _PIECE, n_pre_remove + n_out)
-        low = -(-(k0 * down - (len(h) - 1)) // up)
-        a = max(0, low) // down * down
-        b = min(n_in, (k1 - 1) * down // up + 1)
-        c = a * up // down
-        y = upfirdn(h, read(a, b).astype(np.float64), up, down)
-        piece = y[k0 - c:k1 - c]
-        if len(piece) != k1 - k0:  # pragma: no cover - the spans above always cover the piece
-            raise AssertionError("resampled piece is short")
-        yield piece.astype(np.float32)
 
 
 def read_take(path, max_seconds: float | None = None) -> Take:
@@ -186,6 +141,11 @@ def _stream(f, path: Path) -> Take:
             f.seek(a)
             return _mono(f.read(b - a, dtype="float32", always_2d=False))
 
-        pcm = [_int16(piece) for piece in resample_pieces(read, frames, rate, DECODER_RATE)]
+        out = bytearray()  # grown piece by piece: no list of pieces and joined copy at once
+        for piece in resample_pieces(read, frames, rate, DECODER_RATE):
+            out += _int16(piece)
+        pcm = out
+    else:
+        pcm = b"".join(pcm)
     levels_all = np.concatenate(levels) if levels else np.zeros(0, np.float64)
-    return Take(frames, rate, str(path), rms=level, pcm=b"".join(pcm), levels=levels_all)
+    return Take(frames, rate, str(path), rms=level, pcm=pcm, levels=levels_all)
