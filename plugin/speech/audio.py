@@ -7,7 +7,6 @@ import math
 import os
 import subprocess
 from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -70,14 +69,22 @@ class Audio:
 
 
 def resample(samples: np.ndarray, rate_in: int, rate_out: int) -> np.ndarray:
-    """Polyphase resampling (scipy's Kaiser-windowed FIR), exact for any integer rate ratio."""
+    """Polyphase resampling (scipy's Kaiser-windowed FIR), exact for any integer rate ratio.
+
+    scipy.signal.resample_poly's numbers, computed by speech/polyphase.py without importing
+    scipy.signal (a second of start-up and 79 MiB for a line of `say`), channel by channel.
+    """
     if rate_in == rate_out or len(samples) == 0:
         return samples.astype(np.float32, copy=False)
-    from scipy.signal import resample_poly
+    from .polyphase import resample_pieces
 
-    ratio = Fraction(int(rate_out), int(rate_in))
-    out = resample_poly(samples.astype(np.float64), ratio.numerator, ratio.denominator, axis=0)
-    return out.astype(np.float32)
+    def one(x: np.ndarray) -> np.ndarray:
+        return np.concatenate(list(resample_pieces(lambda a, b: x[a:b], len(x), rate_in,
+                                                   rate_out)))
+
+    if samples.ndim == 1:
+        return one(samples)
+    return np.stack([one(samples[:, c]) for c in range(samples.shape[1])], axis=1)
 
 
 def read_audio(path: str | os.PathLike, max_seconds: float | None = MAX_TAKE_SECONDS) -> Audio:

@@ -42,27 +42,27 @@ def upfirdn(h: np.ndarray, x: np.ndarray, up: int, down: int) -> np.ndarray:
 
     Output n is the sum, from the oldest sample to the newest, of the P samples ending at
     x[n * down // up] times the flipped taps of phase (n * down) % up, started from 0.0:
-    scipy's loop. Outputs of one residue of n modulo ``up`` share their phase and step
-    through x by ``down``, so each tap is one strided multiply-add over all of them.
+    scipy's loop. Here output n = r + q * up sits at row r (its phase), column q, and each
+    tap is one multiply-add over the whole grid, in scipy's order of taps.
     """
     taps = -(-len(h) // up)
     full = np.zeros(taps * up)
     full[:len(h)] = h
     flipped = full.reshape(taps, up).T[:, ::-1]  # flipped[t, k]: phase t, oldest sample first
     n_out = upfirdn_length(len(h), len(x), up, down)
-    last = (n_out - 1) * down // up
-    padded = np.zeros(taps - 1 + last + 1 + down)
+    rows = min(up, n_out)
+    columns = -(-n_out // rows)
+    r = np.arange(rows)
+    phase = (r * down) % up
+    # padded index of the oldest sample of each output's window (x[i] is at i + taps - 1)
+    start = (r * down) // up
+    where = start[:, None] + np.arange(columns)[None, :] * down
+    padded = np.zeros(int(where.max()) + taps)
     padded[taps - 1:taps - 1 + len(x)] = x
-    y = np.zeros(n_out)
-    for r in range(min(up, n_out)):
-        count = len(range(r, n_out, up))
-        t, first = (r * down) % up, (r * down) // up  # phase and x index of output r
-        acc = np.zeros(count)
-        for k in range(taps):
-            start = first + k  # padded index of x[first - taps + 1 + k]
-            acc += padded[start:start + down * (count - 1) + 1:down] * flipped[t, k]
-        y[r::up] = acc
-    return y
+    acc = np.zeros((rows, columns))
+    for k in range(taps):
+        acc += padded[where + k] * flipped[phase, k][:, None]
+    return acc.T.reshape(-1)[:n_out]
 
 
 def resample_pieces(read, n_in: int, rate_in: int, rate_out: int):
