@@ -1,20 +1,27 @@
-"""`diviseme sync` peak memory on long takes: the Harvard recording repeated to 1 and 10 minutes."""
+"""Peak memory of `diviseme sync` at 3 s, 53.6 s and 10 minutes, and of `generate` on an hour.
+
+The long takes are the Harvard recording repeated, as dialogue is delivered (48 kHz,
+24-bit); the hour for `generate` is the generator benchmark's seeded speech written as a
+phoneme file. Each figure is the peak resident set of the command's own process (median
+of a few runs, with their spread and the load average), start to written shot.
+"""
 
 from __future__ import annotations
 
-import subprocess
+import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from process_figures import diviseme, line, measure  # noqa: E402
+
 REPO = Path(__file__).resolve().parent.parent
 SHARED = REPO.parent / "shared" / "data" / "audio"
-#: a child that runs one command and prints its own peak resident set in KiB
-_PEAK = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True); "
-         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+ARCTIC_TEXT = "He turned sharply, and faced Gregson across the table."
 
 
 def long_take(folder: Path, minutes: float) -> tuple[Path, Path, float]:
@@ -31,32 +38,44 @@ def long_take(folder: Path, minutes: float) -> tuple[Path, Path, float]:
     return wav, transcript, len(samples) / 48000
 
 
-def peak_sync(wav: Path, transcript: Path, out: Path) -> tuple[float, float]:
-    """(peak RSS in GB, wall seconds) of one `diviseme sync` process, start to written shot."""
-    exe = Path(sys.executable).with_name("diviseme")
-    start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", _PEAK, str(exe), "sync", str(wav),
-                           "--transcript-file", str(transcript), "-o", str(out), "-q"],
-                          capture_output=True, text=True, check=True)
-    seconds = time.perf_counter() - start
-    return int(done.stdout.strip().splitlines()[-1]) / 1024**2, seconds
+def hour_of_phonemes(folder: Path) -> Path:
+    """The generator benchmark's hour of seeded speech as a diviseme.Utterance JSON file."""
+    from bench_generator import synthetic_utterance
+
+    hour = synthetic_utterance(60)
+    doc = {"schema": "diviseme.Utterance.1", "alphabet": "sampa",
+           "phonemes": [{"symbol": p.symbol, "start": p.start, "end": p.end}
+                        for p in hour.phones]}
+    path = folder / "hour.json"
+    path.write_text(json.dumps(doc))
+    return path
 
 
-def main() -> dict:
-    figures: dict[str, float] = {}
+def main(runs: int = 3) -> dict:
+    figures: dict[str, dict] = {}
     if not (SHARED / "harvard-sentences-list30.16k.wav").is_file():
         print("sync memory: skipped (../shared/data/audio/harvard-sentences-list30.16k.wav absent)")
         return figures
+    exe = diviseme()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        for minutes in (1, 10):
+        takes = [("3s", SHARED / "arctic_a0009.wav", None, 3.095, runs)]
+        for minutes, count in ((1, runs), (10, 2)):
             wav, transcript, seconds = long_take(folder, minutes)
-            gb, wall = peak_sync(wav, transcript, folder / f"shot-{minutes}" / "shot.usda")
-            figures[f"sync_{minutes}min_peak_gb"] = gb
-            figures[f"sync_{minutes}min_audio_s"] = seconds
-            figures[f"sync_{minutes}min_s"] = wall
-            print(f"sync, {seconds:.0f} s take (48 kHz 24-bit): peak RSS {gb:.2f} GB, "
-                  f"{wall:.1f} s (target < 1 GB for 10 minutes)")
+            takes.append((f"{minutes}min", wav, transcript, seconds, count))
+        for name, wav, transcript, seconds, count in takes:
+            words = ["--transcript-file", str(transcript)] if transcript else \
+                ["--transcript", ARCTIC_TEXT]
+            f = measure([exe, "sync", str(wav), *words, "-o", str(folder / name / "shot.usda"),
+                         "-q"], count, warm=0)
+            f["audio_s"] = seconds
+            figures[f"sync_{name}"] = f
+            print(line(f"sync, {seconds:.1f} s take", f, "peak <= 200 MiB"))
+        hour = hour_of_phonemes(folder)
+        f = measure([exe, "generate", str(hour), "-o", str(folder / "hour" / "shot.usda"), "-q"],
+                    runs, warm=0)
+        figures["generate_1h"] = f
+        print(line("generate, 1 h of phonemes (86,400 frames)", f, "peak <= 150 MiB"))
     return figures
 
 

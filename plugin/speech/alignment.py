@@ -16,7 +16,7 @@ from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
-from .take import Take
+from .take import Take, trim_heap
 
 #: The acoustic model's input rate and frame rate.
 DECODER_RATE = 16000
@@ -198,12 +198,7 @@ def release() -> None:
     alignment makes a new decoder, in about 15 ms now that it loads no dictionary.
     """
     _aligner.cache_clear()
-    try:  # freed C memory stays in the process until the allocator trims it (glibc)
-        import ctypes
-
-        ctypes.CDLL(None).malloc_trim(0)
-    except (OSError, AttributeError):
-        pass
+    trim_heap()
 
 
 def align(audio: Audio | Take, transcript: str, *, unknown: str = "error", source: str = "",

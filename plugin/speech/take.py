@@ -20,7 +20,7 @@ from ..errors import InputError
 from .audio import BLOCK, Audio, checked_source
 from .polyphase import resample_pieces
 
-__all__ = ["Take", "read_take"]
+__all__ = ["Take", "read_take", "trim_heap"]
 
 
 class Take:
@@ -88,6 +88,21 @@ def _int16(x: np.ndarray) -> bytes:
     return (np.round(np.clip(x, -1.0, 1.0) * 32767.0)).astype("<i2").tobytes()
 
 
+def trim_heap() -> None:
+    """Give the memory freed so far back to the system, where the C allocator holds on to it.
+
+    glibc serves temporaries of a size it has seen freed from its heap instead of fresh
+    pages, and keeps the heap's free space; without the trim a long take's read and
+    decode would stay in the resident set while USD loads for the writing.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: nothing to trim this way
+        pass
+
+
 def read_take(path, max_seconds: float | None = None) -> Take:
     """The recording at ``path`` as a Take, read a block at a time where libsndfile reads it.
 
@@ -106,7 +121,9 @@ def read_take(path, max_seconds: float | None = None) -> Take:
 
     try:
         with soundfile.SoundFile(str(path)) as f:
-            return _stream(f, path)
+            take = _stream(f, path)
+        trim_heap()  # the resampler's temporaries
+        return take
     except (soundfile.LibsndfileError, RuntimeError) as exc:
         why = str(getattr(exc, "error_string", "") or exc).strip().rstrip(".")
         raise InputError(f"corrupt {kind}: {why}", str(path)) from None

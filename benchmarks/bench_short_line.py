@@ -1,0 +1,49 @@
+"""A short line from process start to written shot: `sync` of 3 s, `say` of one sentence, `--help`.
+
+The lines a game or a dubbing team has by the thousand are a few seconds long, so what
+counts is the whole process: start-up, imports, the decoder, the head and the USD writing.
+Each figure is the median of several runs of its own process after one warm-up run, with
+wall time (what a user waits; it grows with the machine's load), CPU time (user + system,
+much less sensitive to load) and peak resident memory.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from process_figures import diviseme, line, measure  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+AUDIO = REPO.parent / "shared" / "data" / "audio"
+#: CMU ARCTIC a0009 (3.1 s, 16 kHz) and its words
+ARCTIC_TEXT = "He turned sharply, and faced Gregson across the table."
+SENTENCE = "The gold ring fits only a pierced ear."
+RUNS = 7
+
+
+def main(runs: int = RUNS) -> dict:
+    figures: dict[str, dict] = {}
+    exe = diviseme()
+    figures["help"] = measure([exe, "--help"], runs)
+    print(line("diviseme --help", figures["help"]))
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        figures["say"] = measure([exe, "say", SENTENCE, "-o", str(folder / "say" / "shot.usda"),
+                                  "-q"], runs)
+        print(line(f"say {SENTENCE!r}", figures["say"]))
+        wav = AUDIO / "arctic_a0009.wav"
+        if not wav.is_file():
+            print(f"sync of a 3 s line: skipped ({wav} absent)")
+            return figures
+        figures["sync_3s"] = measure([exe, "sync", str(wav), "--transcript", ARCTIC_TEXT, "-o",
+                                      str(folder / "sync" / "shot.usda"), "-q"], runs)
+        print(line("sync of arctic_a0009 (3.1 s)", figures["sync_3s"], "<= 0.45 s wall"))
+    return figures
+
+
+if __name__ == "__main__":
+    main()
