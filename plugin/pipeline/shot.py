@@ -180,6 +180,9 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
         audio = s.path
 
     def write(audio_file):
+        from ..memory import trim_heap
+
+        trim_heap()  # what reading and generating freed goes back before USD loads
         from ..usd.shot import write_shot  # USD loads after the alignment's peak, not with it
 
         return write_shot(tracks, shot, head=settings.head, layer=layer, audio=audio_file,

@@ -12,11 +12,12 @@ import numpy as np
 
 from ..alphabets import to_sampa
 from ..errors import InputError, SpeechError
+from ..memory import trim_heap
 from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
-from .take import Take, trim_heap
+from .take import Take
 
 #: The acoustic model's input rate and frame rate.
 DECODER_RATE = 16000

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..memory import trim_heap
 from .audio import BLOCK, Audio, checked_source
 from .polyphase import resample_pieces
 
-__all__ = ["Take", "read_take", "trim_heap"]
+__all__ = ["Take", "read_take"]
 
 
 class Take:
@@ -86,21 +87,6 @@ def _mono(block: np.ndarray) -> np.ndarray:
 def _int16(x: np.ndarray) -> bytes:
     """Audio.int16 of mono samples."""
     return (np.round(np.clip(x, -1.0, 1.0) * 32767.0)).astype("<i2").tobytes()
-
-
-def trim_heap() -> None:
-    """Give the memory freed so far back to the system, where the C allocator holds on to it.
-
-    glibc serves temporaries of a size it has seen freed from its heap instead of fresh
-    pages, and keeps the heap's free space; without the trim a long take's read and
-    decode would stay in the resident set while USD loads for the writing.
-    """
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).malloc_trim(0)
-    except (OSError, AttributeError):  # not glibc: nothing to trim this way
-        pass
 
 
 def read_take(path, max_seconds: float | None = None) -> Take:
