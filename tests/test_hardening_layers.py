@@ -209,3 +209,18 @@ def test_when_a_fifo_was_refused_then_a_good_head_still_checks(tmp_path, capsys,
     assert cli(["head", "check", str(fifo("head.usda")), "-q"]) == 1
     capsys.readouterr()
     assert cli(["head", "check", str(HEAD), "-q"]) == 0
+
+
+def test_when_a_layer_is_counted_in_small_chunks_then_depth_and_offset_are_the_same(
+        tmp_path, monkeypatch):
+    from diviseme.usd import layer_guard
+
+    text = ('#usda 1.0\n( customLayerData = { string s = ")))]]" } )\n'
+            + "def X {\n" * 40 + "}\n" * 40 + "[[[{" + "(" * 30 + ")" * 30 + "}]]]\n")
+    path = tmp_path / "nest.usda"
+    path.write_text(text)
+    whole = layer_guard.text_nesting(path)
+    for chunk in (1, 2, 7, 64):
+        monkeypatch.setattr(layer_guard, "_CHUNK", chunk)
+        assert layer_guard.text_nesting(path) == whole
+    assert whole == (40, text.index("def X {\n" * 40) + 8 * 40 - 2)

@@ -23,8 +23,9 @@ from ..input_files import refuse_special
 #: The deepest nesting of brackets (prims, dictionaries, metadata, arrays) or of dictionary
 #: values accepted in a layer; real layers stay under 20, USD's recursion fails past 13,000.
 MAX_NESTING = 1000
-#: Bytes of a text layer counted at a time (bounds the memory the count needs).
-_CHUNK = 1 << 24
+#: Bytes of a text layer counted at a time (bounds the memory the count needs: about 8 bytes
+#: a byte of chunk for the index arrays, so 1 MiB keeps a 9 MB head under 10 MiB).
+_CHUNK = 1 << 20
 #: The stack of the thread that converts a crate layer's dictionaries (address space only).
 _STACK = 512 * 1024 * 1024
 _STEP = np.zeros(256, dtype=np.int8)
