@@ -237,6 +237,11 @@ def align(audio: Audio | Take, transcript: str, *, unknown: str = "error", sourc
         else:
             found = aligner.align(pcm, words)
     if not found:
+        # a signal that lands inside the decoder's C code comes back as a failed decode:
+        # a stop asked for is reported as the stop, not as audio that does not match
+        from ..interrupts import check
+
+        check()
         raise SpeechError(
             f"the audio does not match the transcript: PocketSphinx found no way to fit the "
             f"{len(words)} words into {audio.duration:.2f} s of audio (check that the "
