@@ -18,6 +18,7 @@ from functools import cache
 
 from ..errors import InputError
 from ..framerate import parse_fps
+from ..usd.layer_format import LAYER_FORMATS
 
 SCHEMA = "diviseme.ShotSettings"
 VERSION = 1
@@ -35,7 +36,8 @@ class Source:
 
     ``kind`` is ``phonemes`` (``path`` is the phoneme file), ``text`` (``text`` is spoken
     with eSpeak NG; ``path``, if given, names the file it was read from in messages) or
-    ``audio`` (``path`` is the recording, ``text`` its transcript).
+    ``audio`` (``path`` is the recording, ``text`` its transcript; without one the phones are
+    recognised from the audio).
     """
 
     kind: str = "phonemes"
@@ -89,6 +91,7 @@ class ShotSettings:
     prim_path: str | None = None  # where the head is placed; None: /World/<head's name>
     copy_head: bool = False  # copy the head's folder beside the shot and reference the copy
     keys: str = "frames"  # blendShapeWeights a sample a frame, or keys at the landmark times
+    layer_format: str = LAYER_FORMATS[0]  # the default animation layer's: crate, or usda text to read
     camera: bool = True
     audio: str | None = None  # sound file the shot plays; default: the source's own
     text: str = ""  # text stored with the speech; default: the source's own
@@ -104,6 +107,7 @@ class ShotSettings:
         _choice("source.kind", s.kind, SOURCE_KINDS)
         _choice("method", self.method, METHODS)
         _choice("keys", self.keys, ("frames", "landmarks"))
+        _choice("layer_format", self.layer_format, LAYER_FORMATS)
         if self.keys == "landmarks" and self.dynamics and self.method == "diviseme":
             raise InputError("keys at the landmarks stand for the paper's linear cross-fade, "
                              "which the dynamics smooth between them: add --no-dynamics "
@@ -112,8 +116,6 @@ class ShotSettings:
         if s.kind in ("phonemes", "audio") and not s.path:
             raise InputError(f"a {s.kind} source needs a path (the "
                              f"{'phoneme file' if s.kind == 'phonemes' else 'recording'})")
-        if s.kind == "audio" and s.text is None:
-            raise InputError("an audio source needs its transcript (source.text)")
         if str(s.audio_rate).strip().lower() != "native" and not (
                 str(s.audio_rate).strip().isdigit() and 8000 <= int(s.audio_rate) <= 192000):
             raise InputError(f"audio_rate {s.audio_rate!r}: give a rate from 8000 to 192000 Hz "
