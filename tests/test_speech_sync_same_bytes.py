@@ -49,7 +49,17 @@ def test_when_a_48k_line_is_synced_then_the_shot_has_the_bytes_of_the_old_way(
     monkeypatch.setattr(audio_module, "resample", _scipy_resample)
     monkeypatch.setattr(take_module, "read_take", lambda path: Take.of(read_audio(path)))
     assert cli([*argv, str(tmp_path / "old" / "shot.usda")]) == 0
-    for name in ("shot.usda", "shot.anim.usda"):
+    names = sorted(p.name for p in (tmp_path / "fast").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "old").iterdir())
+    assert "shot.usda" in names and any(n.startswith("shot.anim.") for n in names)
+    for name in names:
         fast = (tmp_path / "fast" / name).read_bytes()
         assert fast == (tmp_path / "old" / name).read_bytes(), name
-    assert b"blendShapeWeights" in (tmp_path / "fast" / "shot.anim.usda").read_bytes()
+    from pxr import Sdf
+
+    anim = Sdf.Layer.FindOrOpen(str(tmp_path / "fast" / next(n for n in names
+                                                          if n.startswith("shot.anim."))))
+    weights = []
+    anim.Traverse(anim.pseudoRoot.path, lambda path: weights.append(path)
+                  if path.name == "blendShapeWeights" else None)
+    assert len(weights) == 1 and anim.GetNumTimeSamplesForPath(weights[0]) > 20
