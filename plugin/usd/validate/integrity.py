@@ -59,17 +59,26 @@ def check_joint_influences(prim) -> list[Finding]:
 
 
 def check_mesh_bound(prim) -> list[Finding]:
-    """A mesh with blend shapes under a SkelRoot is bound to a skeleton (else UsdSkel applies
-    none of its shapes and it never moves)."""
-    from pxr import UsdSkel
+    """A mesh with blend shapes under a SkelRoot that holds a Skeleton is bound to a skeleton
+    (else UsdSkel applies none of its shapes and it never moves). A SkelRoot without any
+    Skeleton is no rig the animation could drive; binding reports it if it is the head."""
+    from pxr import Usd, UsdSkel
 
     attr = prim.GetAttribute("skel:blendShapes")
     if not attr or not attr.Get():
         return []
-    parent = prim.GetParent()
+    parent, bound = prim, False
     while parent and not parent.IsPseudoRoot() and not parent.IsA(UsdSkel.Root):
+        rel = parent.GetRelationship("skel:skeleton")  # authored with or without the API
+        bound = bound or bool(rel and rel.GetTargets())
         parent = parent.GetParent()
-    if not parent or parent.IsPseudoRoot() or UsdSkel.BindingAPI(prim).GetInheritedSkeleton():
+    if parent and parent.IsA(UsdSkel.Root):
+        rel = parent.GetRelationship("skel:skeleton")
+        bound = bound or bool(rel and rel.GetTargets())
+    if bound or not parent or parent.IsPseudoRoot() or \
+            UsdSkel.BindingAPI(prim).GetInheritedSkeleton():
+        return []
+    if not any(p.IsA(UsdSkel.Skeleton) for p in Usd.PrimRange(parent)):
         return []
     return [error("MeshNotBound", prim, "the mesh has blendshapes but no skel:skeleton (on it or "
                   "an ancestor), so UsdSkel applies none of them and it never moves; bind it to "
