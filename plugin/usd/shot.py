@@ -18,9 +18,17 @@ from .anim_layer import LAYER_SUFFIXES, build_anim_layer, export_to, set_timing
 from .asset_paths import relative_asset
 from .binding import bind_head, used_action_units
 from .framing import GATE_MM, camera_frame
+from .layer_format import DEFAULT_LAYER_FORMAT, LAYER_FORMATS, anim_path_for
 from .mapping import Mapping
 from .open_stage import open_stage
-from .placement import WORLD, author_character, character_path, copy_head, head_asset
+from .placement import (
+    SAMPLE_HEAD_FILE,
+    WORLD,
+    author_character,
+    character_path,
+    copy_head,
+    head_asset,
+)
 from .validate.gate import refuse_jawless, refuse_unusable
 
 AUDIO_PRIM = "/World/Audio"
@@ -50,14 +58,14 @@ class ShotPaths:
 def default_head() -> Path:
     """The bundled sample head: $DIVISEME_HEAD, the checkout's sample_stages, or package data.
 
-    An editable install (and a checkout on sys.path) finds ``sample_stages/head/head.usda``
-    next to the package folder; a wheel carries it as ``diviseme/sample_head/head.usda``.
+    An editable install (and a checkout on sys.path) finds ``sample_stages/head/head.usdc``
+    next to the package folder; a wheel carries it as ``diviseme/sample_head/head.usdc``.
     """
     import diviseme
 
     package = Path(diviseme.__file__).resolve().parent
-    candidates = [package.parent / "sample_stages" / "head" / "head.usda",
-                  package / "sample_head" / "head.usda"]
+    candidates = [package.parent / "sample_stages" / "head" / SAMPLE_HEAD_FILE,
+                  package / "sample_head" / SAMPLE_HEAD_FILE]
     if os.environ.get(HEAD_ENV):
         candidates.insert(0, Path(os.environ[HEAD_ENV]))
     for path in candidates:
@@ -65,13 +73,7 @@ def default_head() -> Path:
             return path
     raise StageError("the sample head is not installed (looked in "
                      + ", ".join(str(c) for c in candidates)
-                     + "); give --head HEAD.usda, or build one with 'diviseme head -o head.usda'")
-
-
-def anim_path_for(shot: str | os.PathLike) -> Path:
-    """``shot.usda`` -> ``shot.anim.usda`` beside it (same format)."""
-    shot = Path(shot)
-    return shot.with_name(f"{shot.stem}.anim{shot.suffix}")
+                     + "); give --head HEAD.usdc, or build one with 'diviseme head -o head.usdc'")
 
 
 def _author_camera(layer: Sdf.Layer, frame: tuple[Gf.Matrix4d, float, float]) -> None:
@@ -188,13 +190,14 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
                text: str = "", mapping: Mapping | str | os.PathLike | None = None,
                camera: bool = True, skel_root: str | None = None, prim_path: str | None = None,
                copy: bool = False, add_to: bool = False,
-               provenance: dict | None = None, keys: str = "frames") -> ShotPaths:
+               provenance: dict | None = None, keys: str = "frames",
+               layer_format: str = DEFAULT_LAYER_FORMAT) -> ShotPaths:
     """Write the animation layer and the shot stage that places the head at ``prim_path``.
 
     The shot's defaultPrim is /World; the head is referenced at ``prim_path`` (default
     /World/<head's prim name>), its animation layer's overs sit under it, the camera and
     audio under /World. ``add_to`` adds the character to the existing shot ``out_path``
-    (its animation layer then defaults to SHOT.<name>.anim.<ext>); ``copy`` copies the
+    (its animation layer then defaults to SHOT.<name>.anim.<layer_format>); ``copy`` copies the
     head's folder beside the shot. Both files are built in memory first and renamed into
     place together, so a failure leaves neither behind.
     """
@@ -209,9 +212,12 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
     refuse_unusable(head_stage, str(head_path))
     head_prim_name = _head_root_name(head_stage, skel_root)
     character = character_path(prim_path, head_prim_name, taken)
+    if layer_format not in LAYER_FORMATS:
+        raise StageError(f"layer format {layer_format!r}: use one of {', '.join(LAYER_FORMATS)}",
+                         str(shot))
     if add_to and layer is None:
-        layer = shot.with_name(f"{shot.stem}.{character.name}.anim{shot.suffix}")
-    anim = Path(layer) if layer is not None else anim_path_for(shot)
+        layer = anim_path_for(shot, layer_format, character.name)
+    anim = Path(layer) if layer is not None else anim_path_for(shot, layer_format)
     for path in (shot, anim):
         if path.suffix.lower() not in LAYER_SUFFIXES:
             raise StageError(f"a USD layer must end in {', '.join(LAYER_SUFFIXES)}", str(path))
@@ -267,6 +273,10 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         # head's units so it is a well-formed stage by itself.
         anim_layer.pseudoRoot.SetInfo("upAxis", binding.up_axis)
         anim_layer.pseudoRoot.SetInfo("metersPerUnit", binding.meters_per_unit)
+        # ... and a default prim of the shot's /World type (an over of no type is not one)
+        top = anim_layer.GetPrimAtPath(WORLD)
+        if top is not None and not top.typeName:
+            top.typeName = "Xform"
         if provenance:
             anim_layer.customLayerData = {"diviseme": provenance}
 
