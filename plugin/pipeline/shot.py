@@ -28,7 +28,7 @@ class Spoken:
     utterance: object  # diviseme.utterance.Utterance
     speech: object | None = None  # diviseme.speech.synthesis.Speech (text sources)
     alignment: object | None = None  # diviseme.speech.alignment.Alignment (audio sources)
-    audio: object | None = None  # the recording as diviseme.speech.audio.Audio (audio sources)
+    audio: object | None = None  # the recording as diviseme.speech.take.Take (audio sources)
 
 
 @dataclass(frozen=True)
@@ -63,18 +63,20 @@ def read_source(settings: ShotSettings, log: Log | None = None,
                        source=where or s.path or "text argument")
         return Spoken(speech.utterance, speech=speech)
     from ..speech import alignment
-    from ..speech.audio import read_audio
+    from ..speech.take import read_take
 
-    audio = read_audio(s.path)
     if s.text is None:  # no transcript: the phones are recognised from the audio
+        from ..speech.audio import read_audio
         from ..speech.recognition import recognise
 
+        audio = read_audio(s.path)
         started = None if audio.duration < 5.0 else (
             lambda: log(f"recognising the phones of {audio.duration:.2f} s of audio with "
                         "PocketSphinx (no transcript)"))
         result = recognise(audio, unknown=s.unknown, source=where or s.path,
                            min_confidence=s.min_confidence, on_start=started)
         return Spoken(result.utterance, alignment=result, audio=audio)
+    audio = read_take(s.path)  # a block at a time: a long take's samples are never all held
     floor = alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
     # a take worth waiting for says so as decoding starts; a short one stays quiet, so a
     # refusal of its transcript is one line
@@ -87,6 +89,8 @@ def read_source(settings: ShotSettings, log: Log | None = None,
         log(f"not in the dictionary: {word!r}, pronounced {' '.join(phones)} (from eSpeak NG)")
     for warning in result.warnings:
         log(f"warning: {warning}")
+    audio = audio.light()  # the PCM and levels were the alignment's; the shot needs the length
+    alignment.release()  # the decoder's tables go back before the shot is written
     return Spoken(result.utterance, alignment=result, audio=audio)
 
 
@@ -164,7 +168,6 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
     written atomically and nothing is left when any step fails. Status lines go to ``log``.
     """
     from ..atomic import provisional
-    from ..usd.shot import write_shot
 
     log = log or _quiet
     shot = Path(output)
@@ -188,6 +191,11 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
         audio = s.path
 
     def write(audio_file):
+        from ..memory import trim_heap
+
+        trim_heap()  # what reading and generating freed goes back before USD loads
+        from ..usd.shot import write_shot  # USD loads after the alignment's peak, not with it
+
         return write_shot(tracks, shot, head=settings.head, layer=layer, audio=audio_file,
                           text=text, mapping=settings.mapping, camera=settings.camera,
                           skel_root=settings.skel_root, prim_path=settings.prim_path,

@@ -12,10 +12,12 @@ import numpy as np
 
 from ..alphabets import to_sampa
 from ..errors import InputError, SpeechError
+from ..memory import trim_heap
 from ..phonemes import PAUSE
 from ..utterance import Phone, Utterance, build
 from .audio import SILENCE_RMS, Audio
 from .dictionary import pronounce, transcript_words
+from .take import Take
 
 #: The acoustic model's input rate and frame rate.
 DECODER_RATE = 16000
@@ -65,7 +67,13 @@ class Alignment:
 
 
 class _Aligner:
-    """One PocketSphinx decoder for the process (loading the model takes a few tenths of a second)."""
+    """One PocketSphinx decoder for the process, holding only the words it has been given.
+
+    Loading all of CMUdict's 134,000 words and the unused language model took a third of
+    a second; each line's words are looked up in the file instead (speech/cmudict.py) and added
+    with their alternate pronunciations, in the file's order, so the search is the one
+    the whole dictionary gave.
+    """
 
     def __init__(self):
         try:
@@ -75,8 +83,8 @@ class _Aligner:
         model = pocketsphinx.get_model_path()
         self.decoder = pocketsphinx.Decoder(
             hmm=os.path.join(model, "en-us", "en-us"),
-            dict=os.path.join(model, "en-us", "cmudict-en-us.dict"),
-            samprate=DECODER_RATE, loglevel="FATAL",
+            # no language model: alignment searches the transcript's own word graph
+            dict=os.devnull, lm=None, samprate=DECODER_RATE, loglevel="FATAL",
             beam=_BEAM, wbeam=_BEAM, pbeam=_BEAM, silprob=_SILPROB,
             # the lattice pass can hand the phone pass words shorter than their HMMs
             bestpath=False,
@@ -84,15 +92,19 @@ class _Aligner:
         self.lock = threading.Lock()
 
     def ensure_words(self, words: list[str]) -> dict[str, list[str]]:
-        added: dict[str, list[str]] = {}
-        for word in dict.fromkeys(words):
-            if self.decoder.lookup_word(word) is None:
-                added[word] = pronounce(word)
-        for n, (word, phones) in enumerate(added.items()):
+        """Add the words the decoder lacks; those CMUdict lacks too (pronounced by eSpeak NG)."""
+        from .cmudict import entries
+
+        missing = [w for w in dict.fromkeys(words) if self.decoder.lookup_word(w) is None]
+        found = entries(missing)
+        lines = [line for word in missing for line in found.get(word, ())]
+        added: dict[str, list[str]] = {w: pronounce(w) for w in missing if w not in found}
+        lines += [(word, " ".join(phones)) for word, phones in added.items()]
+        for n, (word, phones) in enumerate(lines):
             try:
-                self.decoder.add_word(word, " ".join(phones), update=n == len(added) - 1)
+                self.decoder.add_word(word, phones, update=n == len(lines) - 1)
             except RuntimeError:
-                raise SpeechError(f"the decoder refused the pronunciation {' '.join(phones)} "
+                raise SpeechError(f"the decoder refused the pronunciation {phones} "
                                   f"for {word!r}") from None
         return added
 
@@ -179,7 +191,19 @@ def _aligner() -> _Aligner:
     return _Aligner()
 
 
-def check_take(audio: Audio, where: str | None, purpose: str = "to align the transcript to") -> None:
+def release() -> None:
+    """Drop the process's decoder and give the memory it held back to the system.
+
+    After a long take the decoder keeps its search tables (44 MiB for a minute); a
+    one-shot sync drops them before USD loads, so the two peaks do not add up. The next
+    alignment makes a new decoder, in about 15 ms now that it loads no dictionary.
+    """
+    _aligner.cache_clear()
+    trim_heap()
+
+
+def check_take(audio: Audio | Take, where: str | None,
+               purpose: str = "to align the transcript to") -> None:
     """Refuse a take that is empty, too short or too long to decode, or silent."""
     if audio.frames == 0:
         raise InputError("the audio is empty: no samples", where)
@@ -198,16 +222,18 @@ def check_take(audio: Audio, where: str | None, purpose: str = "to align the tra
         raise SpeechError(f"the audio is silent (RMS {db:.0f} dBFS): nothing {purpose}", where)
 
 
-def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str = "",
+def align(audio: Audio | Take, transcript: str, *, unknown: str = "error", source: str = "",
           min_confidence: float = MIN_CONFIDENCE, on_start=None) -> Alignment:
     """Align ``transcript`` to ``audio`` at phone level; refuse audio that does not match.
-    ``on_start`` is called once the inputs pass their checks, as decoding begins."""
+    ``on_start`` is called once the inputs pass their checks, as decoding begins. A Take
+    (speech/take.py) brings its 16 kHz PCM and levels read a block at a time."""
+    audio = audio if isinstance(audio, Take) else Take.of(audio)
     where = source or audio.source or None
     words = transcript_words(transcript)
     check_take(audio, where)
     if on_start is not None:
         on_start()
-    pcm = audio.mono().resampled(DECODER_RATE).int16()
+    pcm = audio.pcm
     aligner = _aligner()
     with aligner.lock:
         added = aligner.ensure_words(words)
@@ -216,6 +242,11 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
         else:
             found = aligner.align(pcm, words)
     if not found:
+        # a signal that lands inside the decoder's C code comes back as a failed decode:
+        # a stop asked for is reported as the stop, not as audio that does not match
+        from ..interrupts import check
+
+        check()
         raise SpeechError(
             f"the audio does not match the transcript: PocketSphinx found no way to fit the "
             f"{len(words)} words into {audio.duration:.2f} s of audio (check that the "
@@ -223,7 +254,7 @@ def align(audio: Audio, transcript: str, *, unknown: str = "error", source: str 
     return _result(found, audio, added, transcript, unknown, source, min_confidence)
 
 
-def _result(found, audio: Audio, added, transcript: str, unknown: str, source: str,
+def _result(found, audio: Take, added, transcript: str, unknown: str, source: str,
             min_confidence: float) -> Alignment:
     phones: list[Phone] = []
     decoder_phones: list[tuple[str, float, float]] = []
@@ -266,10 +297,10 @@ def _result(found, audio: Audio, added, transcript: str, unknown: str, source: s
     if phones and phones[-1].end < audio.duration - 1e-6:
         phones.append(Phone(PAUSE, phones[-1].end, audio.duration, where="end of audio"))
     # stops start at their closure, not at the burst the decoder fits (speech/closures.py)
-    from .closures import DECODER_STOPS, frame_levels, move_to_closures
+    from .closures import DECODER_STOPS, move_to_closures
     from .stress import mark_stress
 
-    levels = frame_levels(audio)
+    levels = audio.levels
     phones = move_to_closures(phones, levels)
     decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
     total = sum(d for _, d in scores)
