@@ -7,8 +7,10 @@ every candidate sample count raw and denoised, and scores each by face-region SS
 denoised and the cheapest raw setting that reach it at all three frames, checks the committed
 ``render/quality.json`` (an error when a preset misses its target), then times, side by side at each --time-size, bare Mitsuba at the raw
 setting that reaches the review target against diviseme's review preset (pose, render,
-denoise, EXR), and the time to first frame of a fresh process with a cold and a warm
-Dr.Jit kernel cache. With --crop PNG it writes reference | raw | denoised of the mouth.
+denoise, EXR), and also against the raw count that reaches the SSIM the review preset
+measured (equal SSIM). At the lower counts it compares OIDN's ways with the albedo and
+normal guides (noisy, clean, prefiltered). The time to the first frame is
+bench_first_frame.py's. With --crop PNG it writes reference | raw | denoised of the mouth.
 
 Usage: python benchmarks/bench_quality.py [--width 240 --height 180] [--crop out.png]
 """
@@ -17,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from fractions import Fraction
@@ -28,7 +28,12 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 #: square counts: the renderer stratifies those (render/camera.py), at a fraction of the noise
-CANDIDATES = (1, 4, 16, 64, 144, 196, 256, 1024)
+CANDIDATES = (1, 4, 9, 16, 64, 144, 196, 256, 324, 1024)
+#: OIDN's ways with the albedo and normal guides, compared at the lower sample counts
+GUIDES = {"noisy": {"prefilter": False, "clean_aux": False},
+          "clean": {"prefilter": False, "clean_aux": True},
+          "prefiltered": {"prefilter": True}}
+GUIDES_UP_TO = 16  # spp
 OPEN_VOWELS = ("A:", "{", "a", "V", "aI", "aU", "O:", "Q")  # most open first
 BILABIALS = ("m", "p", "b")
 
@@ -60,19 +65,6 @@ def pick_frames(stage: Path) -> dict[str, int]:
     return out
 
 
-def _first_frame_seconds(stage: Path, w: int, h: int, spp: int, cache: str) -> float:
-    code = ("import sys, time; t = time.perf_counter()\n"
-            "from diviseme.render.frames import FrameRenderer, Settings\n"
-            "from diviseme.render.variants import Choice\n"
-            "r = FrameRenderer(sys.argv[1], Settings(int(sys.argv[2]), int(sys.argv[3]), "
-            "int(sys.argv[4]), denoise=True), Choice('llvm_ad_rgb', 'bench'))\n"
-            "r.render(r.shot.start); print(time.perf_counter() - t)\n")
-    env = dict(os.environ, DRJIT_CACHE_DIR=cache)  # Dr.Jit's on-disk kernel cache
-    out = subprocess.run([sys.executable, "-c", code, str(stage), str(w), str(h), str(spp)],
-                         capture_output=True, text=True, env=env, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
-
-
 def _crop(ref, raw, clean, target: Path) -> None:
     """Reference | raw | denoised, the lower middle of the head, enlarged 2x, as a PNG."""
     import OpenImageIO as oiio
@@ -102,7 +94,7 @@ def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--width", type=int, default=240)
     p.add_argument("--height", type=int, default=180)
-    p.add_argument("--reference-spp", type=int, default=4096)
+    p.add_argument("--reference-spp", type=int, default=1024)
     p.add_argument("--candidates", default=",".join(map(str, CANDIDATES)))
     p.add_argument("--time-size", action="append", default=None,
                    help="WxH for the side-by-side timing (240x180 and 640x480)")
@@ -128,7 +120,12 @@ def main(argv: list[str] | None = None) -> dict:
     refs = {k: ref_r.render(f)[0]["RGBA"] for k, f in frames.items()}
     out["reference_seconds"] = round(time.perf_counter() - t, 1)
     del ref_r
-    denoiser = OidnDenoiser()
+    denoiser = OidnDenoiser.configured()  # render/quality.json's denoiser entry
+    out["denoiser"] = denoiser.name
+    quality = denoiser.quality
+    guides = {name: OidnDenoiser(quality, **kw) for name, kw in GUIDES.items()}
+    guide_scores: dict[str, dict[int, float]] = {name: {} for name in GUIDES}
+    guide_seconds: dict[str, list[float]] = {name: [] for name in GUIDES}
     scores: dict[str, dict[int, float]] = {"raw": {}, "denoised": {}}
     keep = {}
     committed = presets()
@@ -142,10 +139,23 @@ def main(argv: list[str] | None = None) -> dict:
             raw_s.append(face_ssim(layers["RGBA"], refs[k]))
             den_s.append(face_ssim(clean, refs[k]))
             keep[(spp, k)] = (layers["RGBA"], clean)
+            if spp <= GUIDES_UP_TO:
+                for name, other in guides.items():
+                    t = time.perf_counter()
+                    img = denoise_layers(layers, other, keep_raw=False)["RGBA"]
+                    guide_seconds[name].append(time.perf_counter() - t)
+                    guide_scores[name].setdefault(spp, 1.0)
+                    guide_scores[name][spp] = min(guide_scores[name][spp],
+                                                  face_ssim(img, refs[k]))
         scores["raw"][spp], scores["denoised"][spp] = min(raw_s), min(den_s)
         print(f"spp {spp:4d}: worst-frame face SSIM raw {min(raw_s):.4f}, "
-              f"denoised {min(den_s):.4f}")
+              f"denoised {min(den_s):.4f}" + ("; guides " + ", ".join(
+                  f"{n} {guide_scores[n][spp]:.4f}" for n in GUIDES) if spp in
+                  guide_scores["noisy"] else ""))
     out["ssim"] = {kind: {str(s): round(v, 4) for s, v in d.items()} for kind, d in scores.items()}
+    out["guides"] = {name: {"ssim": {str(s): round(v, 4) for s, v in guide_scores[name].items()},
+                            f"denoise_s_{w}x{h}": round(float(np.median(guide_seconds[name])), 3)}
+                     for name in GUIDES if guide_seconds[name]}
 
     def cheapest(kind: str, target: float) -> int | None:
         ok = [s for s, v in sorted(scores[kind].items()) if v >= target]
@@ -169,6 +179,13 @@ def main(argv: list[str] | None = None) -> dict:
     review = committed["review"]
     raw_spp = cheapest("raw", review.min_ssim) or max(scores["raw"])
     out["review_raw_equal_quality_spp"] = raw_spp
+    # equal SSIM: the cheapest raw count that reaches what the review preset measured
+    reached = scores["denoised" if review.denoise else "raw"][review.spp]
+    equal_spp = cheapest("raw", reached)
+    out["review_raw_equal_ssim_spp"] = equal_spp
+    print(f"review preset: worst face SSIM {reached:.4f}; raw reaches the target "
+          f"{review.min_ssim} at {raw_spp} spp and {reached:.4f} at "
+          f"{equal_spp if equal_spp else 'no candidate'} spp")
     if args.crop:
         k = next(k for k in frames if k.startswith("open vowel"))
         raw_img = keep[(review.spp, k)][0]
@@ -181,6 +198,7 @@ def main(argv: list[str] | None = None) -> dict:
     from diviseme.render.overlap import FrameWriter
 
     out["timing"] = {}
+    raw_counts = sorted({raw_spp, equal_spp or raw_spp})
     with tempfile.TemporaryDirectory() as tmp:
         for size in sizes:
             tw, th = (int(v) for v in size.split("x"))
@@ -188,10 +206,11 @@ def main(argv: list[str] | None = None) -> dict:
             bare = FrameRenderer(stage, Settings(tw, th, raw_spp), choice)
             first = int(ours.shot.start)
             ours.render(first)
-            mi.render(bare.shot.scene, seed=0, spp=raw_spp)
-            t_ours, t_bare = [], []
+            for n in raw_counts:
+                mi.render(bare.shot.scene, seed=0, spp=n)
+            t_ours, t_bare = [], {n: [] for n in raw_counts}
             with FrameWriter() as writer:
-                for i in range(args.time_frames):  # alternate, so both see the same load
+                for i in range(args.time_frames):  # alternate, so all see the same load
                     f = first + 1 + i
                     t = time.perf_counter()
                     layers, stats = ours.render(f)
@@ -199,26 +218,28 @@ def main(argv: list[str] | None = None) -> dict:
                     writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
                         exr.frame_path(tmp, "q", f), layers, meta), lambda path: None)
                     t_ours.append(time.perf_counter() - t)
-                    t = time.perf_counter()
-                    np.array(mi.render(bare.shot.scene, seed=0, spp=raw_spp))
-                    t_bare.append(time.perf_counter() - t)
+                    for n in raw_counts:
+                        t = time.perf_counter()
+                        np.array(mi.render(bare.shot.scene, seed=0, spp=n))
+                        t_bare[n].append(time.perf_counter() - t)
                 t = time.perf_counter()
             t_ours[-1] += time.perf_counter() - t  # the last write's wait
-            o, b = float(np.median(t_ours)), float(np.median(t_bare))
-            out["timing"][size] = {"review_s_per_frame": round(o, 3),
-                                   f"bare_{raw_spp}spp_s_per_frame": round(b, 3),
-                                   "speedup": round(b / o, 2)}
-            print(f"{size}: review preset {o:.3f} s/frame, bare Mitsuba at {raw_spp} spp "
-                  f"{b:.3f} s/frame: {b / o:.2f}x")
+            o = float(np.median(t_ours))
+            entry = {"review_s_per_frame": round(o, 3), "frames": args.time_frames,
+                     "review_spread_s": [round(min(t_ours), 3), round(max(t_ours), 3)],
+                     "load": round(os.getloadavg()[0], 2)}
+            for n in raw_counts:
+                b = float(np.median(t_bare[n]))
+                entry[f"bare_{n}spp_s_per_frame"] = round(b, 3)
+                entry[f"speedup_against_{n}spp"] = round(b / o, 2)
+            if equal_spp:
+                entry["speedup_equal_ssim"] = entry[f"speedup_against_{equal_spp}spp"]
+            entry["speedup_at_target"] = entry[f"speedup_against_{raw_spp}spp"]
+            out["timing"][size] = entry
+            print(f"{size}: review preset {o:.3f} s/frame; bare Mitsuba "
+                  + ", ".join(f"at {n} spp {entry[f'bare_{n}spp_s_per_frame']:.3f} s/frame "
+                              f"({entry[f'speedup_against_{n}spp']:.2f}x)" for n in raw_counts))
             del ours, bare
-        cache = Path(tmp) / "drjit-cache"
-        cache.mkdir()
-        cold = _first_frame_seconds(stage, 640, 480, review.spp, str(cache))
-        warm = _first_frame_seconds(stage, 640, 480, review.spp, str(cache))
-        out["first_frame_s"] = {"cold_kernel_cache": round(cold, 2),
-                                "warm_kernel_cache": round(warm, 2)}
-        print(f"time to first frame, fresh process, 640x480 review preset: cold kernel cache "
-              f"{cold:.2f} s, warm {warm:.2f} s")
     for key, value in out.items():
         print(f"{key}: {value}")
     missed = [f"{name} (SSIM {e['measured_ssim']} < {e['min_ssim']})"

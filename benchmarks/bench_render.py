@@ -1,10 +1,14 @@
 """Render benchmark: per-frame overhead over bare Mitsuba, s/frame, scene load, RSS over frames.
 
-The overhead is diviseme's frame (pose, render, read back, EXR written on the writer thread
-while the next frame renders) against bare Mitsuba rendering the same static scene, at the
-review preset's samples, at each --size; the denoiser's own time is reported beside it, not in
-it (it buys the samples that bench_quality.py compares). Blocks of frames alternate so both
-see the same load on a shared machine.
+The overhead is diviseme's frame (pose the meshes, render, read back, EXR written on the
+writer thread while the next frame renders) against bare Mitsuba rendering the same frame:
+``mi.load_dict`` of the same scene dict with that frame's posed meshes (made from arrays
+posed before the clock starts), ``mi.render`` and the EXR written with Mitsuba's own
+writer, at the review preset's samples, at each --size. The denoiser's own time is reported
+beside it, not in it (bare Mitsuba has none; it buys the samples bench_quality.py compares).
+Bare Mitsuba on the scene left static (no re-pose, no rebuild of its acceleration
+structure) is timed too, as the floor under both. Blocks of frames alternate so all see
+the same load on a shared machine; figures are medians over the blocks with their spread.
 
 Usage: python benchmarks/bench_render.py [--size 320x240 --size 640x480] [--frames 8]
        [--memory-frames 200] [--memory-spp 4]
@@ -13,6 +17,7 @@ Usage: python benchmarks/bench_render.py [--size 320x240 --size 640x480] [--fram
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import sys
 import tempfile
@@ -42,6 +47,41 @@ def _stage(folder: Path) -> Path:
     from render_fixtures import build_head_stage
 
     return build_head_stage(folder / "ball.usda")
+
+
+def posed_dict(shot, frame: float) -> dict:
+    """The scene dict of ``shot`` with every mesh as its own arrays posed at ``frame``
+    (meshes made by bare_frame, inside its clock)."""
+    from pxr import Usd
+
+    tc = Usd.TimeCode(frame)
+    meshes = {item.key: (item, *shot._posed(item, tc)) for item in shot.items}
+    rest = {k: v for k, v in shot.scene_dict.items() if k not in meshes}
+    return {"rest": rest, "meshes": meshes}
+
+
+def bare_frame(shot, frame: float, spp: int, folder: Path) -> float:
+    """Seconds bare Mitsuba takes for one frame: the scene dict loaded with the frame's posed
+    meshes, rendered, read back and written as an EXR by Mitsuba (float, its defaults)."""
+    import mitsuba as mi
+
+    from diviseme.render.scene import mitsuba_mesh
+
+    parts = posed_dict(shot, frame)
+    t = time.perf_counter()
+    scene = dict(parts["rest"])
+    for key, (item, pts, normals) in parts["meshes"].items():
+        scene[key] = mitsuba_mesh(key, item.mesh, pts, normals,
+                                  mi.load_dict(shot.bsdfs[key]), shot.cavity_shades.get(key))
+    img = np.array(mi.render(mi.load_dict(scene), seed=0, spp=spp), dtype=np.float32)
+    names = ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B"]
+    bitmap = mi.Bitmap(img, pixel_format=mi.Bitmap.PixelFormat.MultiChannel,
+                       channel_names=names[:img.shape[2]])
+    path = folder / f"bare.{int(frame)}.exr"
+    bitmap.write(str(path))
+    seconds = time.perf_counter() - t
+    os.unlink(path)
+    return seconds
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -84,9 +124,10 @@ def main(argv: list[str] | None = None) -> dict:
             layers, stats = r.render(first_frame)
             fig = {"scene_load_s": round(time.perf_counter() - t, 3),
                    "first_frame_kernels_compiled": stats.compiled}
-            mi.render(shot.scene, seed=0, spp=spp)
+            bare_frame(shot, first_frame, spp, tmp)  # its scene's kernels: compiled once
+            np.array(mi.render(shot.scene, seed=0, spp=spp))
             span = max(1, int(shot.end) - first_frame)
-            bare, ours, denoiser, compiled = [], [], [], 0
+            bare, static, ours, denoiser, compiled = [], [], [], [], 0
             block = 2 if args.frames >= 4 else 1  # short blocks: load changes by the second
             for start in range(0, args.frames, block):
                 frames = [first_frame + 1 + (start + i) % span for i in range(block)]
@@ -102,18 +143,26 @@ def main(argv: list[str] | None = None) -> dict:
                         writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
                             exr.frame_path(tmp, "bench", f), layers, meta), lambda path: None)
                 ours.append((time.perf_counter() - t - spent) / len(frames))
+                bare.append(sum(bare_frame(shot, f, spp, tmp) for f in frames) / len(frames))
                 t = time.perf_counter()
                 for _ in frames:
                     np.array(mi.render(shot.scene, seed=0, spp=spp))
-                bare.append((time.perf_counter() - t) / len(frames))
-            b, o = float(np.median(bare)), float(np.median(ours))
+                static.append((time.perf_counter() - t) / len(frames))
+            b, o, st = (float(np.median(x)) for x in (bare, ours, static))
             fig.update(bare_s_per_frame=round(b, 4), s_per_frame=round(o, 4),
-                       overhead_ratio=round(o / b - 1.0, 4), steady_kernels_compiled=compiled)
+                       overhead_ratio=round(o / b - 1.0, 4), steady_kernels_compiled=compiled,
+                       blocks=len(ours), block_frames=block,
+                       overhead_spread=[round(float(x), 4) for x in
+                                        np.percentile(np.array(ours) / np.array(bare) - 1,
+                                                      [0, 100])],
+                       bare_static_s_per_frame=round(st, 4))
             if denoise:
                 fig["denoise_s_per_frame"] = round(float(np.median(denoiser)), 4)
             out[size] = fig
             print(f"{size}, {spp} spp: diviseme {o:.3f} s/frame (denoiser not counted), bare "
-                  f"Mitsuba {b:.3f} s/frame: overhead {100 * (o / b - 1):+.1f} %"
+                  f"Mitsuba {b:.3f} s/frame (scene loaded, rendered, written): overhead "
+                  f"{100 * (o / b - 1):+.1f} % (blocks {fig['overhead_spread'][0]:+.1%} to "
+                  f"{fig['overhead_spread'][1]:+.1%}); the scene left static {st:.3f} s/frame"
                   + (f"; denoiser {fig['denoise_s_per_frame']:.3f} s/frame" if denoise else ""))
             del r
 

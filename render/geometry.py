@@ -89,6 +89,29 @@ def read_mesh(mesh: UsdGeom.Mesh, time: Usd.TimeCode | None = None) -> RenderMes
     return RenderMesh(path, tri.astype(np.uint32), indices[corners], corner_point, uvs, n_points)
 
 
+def read_mesh_cached(mesh: UsdGeom.Mesh, time: Usd.TimeCode) -> RenderMesh | None:
+    """:func:`read_mesh`, from the render buffer cache when the same mesh of the same files
+    was read before (render/buffer_cache.py); the arrays are the same either way."""
+    from . import buffer_cache
+
+    key = buffer_cache.mesh_key(mesh.GetPrim(), time.GetValue() if not time.IsDefault()
+                                else float("nan"))
+    stored = buffer_cache.load(key)
+    if stored is not None and set(stored) >= {"triangles", "point_triangles", "corner_point",
+                                               "n_points"}:
+        uvs = stored.get("uvs")
+        return RenderMesh(str(mesh.GetPath()), stored["triangles"], stored["point_triangles"],
+                          stored["corner_point"], uvs, int(stored["n_points"]))
+    found = read_mesh(mesh, time)
+    if found is not None:
+        arrays = {"triangles": found.triangles, "point_triangles": found.point_triangles,
+                  "corner_point": found.corner_point, "n_points": np.array(found.n_points)}
+        if found.uvs is not None:
+            arrays["uvs"] = found.uvs
+        buffer_cache.store(key, arrays)
+    return found
+
+
 def renderable_meshes(stage: Usd.Stage, time: Usd.TimeCode) -> list[UsdGeom.Mesh]:
     """Visible meshes of default or render purpose, in stage order."""
     out = []

@@ -96,7 +96,7 @@ class MaterialLibrary:
     def _load(self, path: str, space: str, tex: UsdShade.Shader):
         key = (path, space)
         if key not in self._textures:
-            self._textures[key] = _read_linear(path, space, tex, self.time)
+            self._textures[key] = _cached_linear(path, space, tex, self.time)
         return self._textures[key]
 
 
@@ -118,9 +118,29 @@ def _rgb(value) -> dict:
     return {"type": "rgb", "value": [float(c) for c in tuple(value)[:3]]}
 
 
-def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode):
-    """A texture as a linear float mi.Bitmap (sRGB decoded by OCIO), or None if unreadable."""
+def _cached_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode):
+    """:func:`_read_linear` through the render buffer cache (render/buffer_cache.py): the
+    decode to linear floats is done once per file, colour space, scale and bias."""
     import mitsuba as mi
+
+    from . import buffer_cache
+
+    scale, bias = _value(tex, "scale", time), _value(tex, "bias", time)
+    key = buffer_cache.texture_key(path, space, None if scale is None else tuple(scale),
+                                   None if bias is None else tuple(bias))
+    stored = buffer_cache.load(key)
+    if stored is not None and "pixels" in stored:
+        return mi.Bitmap(stored["pixels"])
+    pixels = _read_linear(path, space, tex, time)
+    if pixels is None:
+        return None
+    buffer_cache.store(key, {"pixels": pixels})
+    return mi.Bitmap(pixels)
+
+
+def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode):
+    """A texture as linear float pixels (H, W, 3) (sRGB decoded by OCIO), or None if
+    unreadable."""
     import OpenImageIO as oiio
 
     from diviseme.input_files import special_kind
@@ -154,4 +174,4 @@ def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode
         pixels = pixels * np.array(tuple(scale)[:3], dtype=np.float32)
     if bias is not None:
         pixels = pixels + np.array(tuple(bias)[:3], dtype=np.float32)
-    return mi.Bitmap(np.ascontiguousarray(pixels))
+    return np.ascontiguousarray(pixels, dtype=np.float32)

@@ -63,14 +63,47 @@ def resolve(name: str) -> Preset:
     return known[name]
 
 
+DEFAULT = "review"  # the preset a render takes when neither a preset nor samples are asked for
+
+
 def sample_settings(quality: str | None, spp: int | None,
                     denoise: bool | None) -> tuple[int, bool]:
-    """Samples per pixel and denoising: the preset's, each overridden when given; without
-    a preset 64 spp, undenoised unless asked."""
-    if quality is None:
+    """Samples per pixel and denoising: the preset's, each overridden when given.
+
+    With nothing asked for (no preset, no spp, no denoise) a render takes the ``review``
+    preset, so the first frame an artist sees is already a denoised review frame. ``none``
+    (or spp or denoise given without a preset) is no preset: 64 spp, undenoised unless
+    asked.
+    """
+    if quality is None and spp is None and denoise is None:
+        quality = DEFAULT
+    if quality is None or quality == "none":
         return (64 if spp is None else spp), bool(denoise)
     preset = resolve(quality)
     return (preset.spp if spp is None else spp), (preset.denoise if denoise is None else denoise)
+
+
+GUIDES = ("noisy", "clean", "prefiltered")
+OIDN_QUALITIES = ("high", "balanced", "fast")
+
+
+@cache
+def denoiser_settings(path: str | Path = PRESETS_PATH) -> dict:
+    """How Open Image Denoise filters every denoised frame: its quality and how the albedo
+    and normal guides are treated (``noisy``: filtered inside the beauty's pass; ``clean``:
+    taken as noise-free, ``cleanAux``; ``prefiltered``: denoised first, then ``cleanAux``)."""
+    data = load_json(path, SCHEMA)
+    entry = data.get("denoiser", {"quality": "high", "guides": "noisy"})
+    where = f"{path}: denoiser"
+    if not isinstance(entry, dict):
+        raise DatabaseError("'denoiser' must be an object with quality and guides", where)
+    quality, guides = entry.get("quality", "high"), entry.get("guides", "noisy")
+    if quality not in OIDN_QUALITIES:
+        raise DatabaseError(f"quality must be one of {', '.join(OIDN_QUALITIES)}, not "
+                            f"{quality!r}", where)
+    if guides not in GUIDES:
+        raise DatabaseError(f"guides must be one of {', '.join(GUIDES)}, not {guides!r}", where)
+    return {"quality": quality, "guides": guides}
 
 
 # -- the measure -----------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from diviseme.usd.open_stage import open_stage as open_usd
 from diviseme.usd.schema import stage_frame_rate
 
 from .camera import View, find_camera, framing_view, sensor_dict, usd_view
-from .geometry import RenderMesh, read_mesh, renderable_meshes
+from .geometry import RenderMesh, read_mesh_cached, renderable_meshes
 from .lights import rig_emitters, usd_emitters
 from .materials import CAVITY_ATTRIBUTE, MaterialLibrary, with_cavity
 
@@ -72,6 +72,28 @@ def render_space(stage: Usd.Stage) -> np.ndarray:
     return matrix
 
 
+def mitsuba_mesh(key: str, mesh: RenderMesh, points: np.ndarray, normals: np.ndarray, bsdf,
+                 cavity_shade: np.ndarray | None = None):
+    """A Mitsuba mesh of ``mesh``'s triangles at ``points`` (per render vertex), with its BSDF
+    and the mouth's cavity term as a vertex attribute when it has one."""
+    import mitsuba as mi
+
+    props = mi.Properties()
+    props["bsdf"] = bsdf
+    m = mi.Mesh(key, len(mesh.corner_point), len(mesh.triangles), props=props,
+                has_vertex_normals=True, has_vertex_texcoords=mesh.uvs is not None)
+    p = mi.traverse(m)
+    p["faces"] = type(p["faces"])(mesh.triangles.ravel())
+    p["vertex_positions"] = type(p["vertex_positions"])(points.ravel())
+    p["vertex_normals"] = type(p["vertex_normals"])(normals.ravel())
+    if mesh.uvs is not None:
+        p["vertex_texcoords"] = type(p["vertex_texcoords"])(mesh.uvs.ravel())
+    if cavity_shade is not None:
+        m.add_attribute(CAVITY_ATTRIBUTE, 1, cavity_shade.tolist())
+    p.update()
+    return m
+
+
 @dataclass
 class _Item:
     key: str
@@ -99,7 +121,7 @@ class ShotScene:
         self.poser = SkelPoser(stage)
         self.items: list[_Item] = []
         for n, prim in enumerate(renderable_meshes(stage, t0)):
-            mesh = read_mesh(prim, t0)
+            mesh = read_mesh_cached(prim, t0)
             if mesh is None:
                 continue
             d = self.poser.deformers[mesh.path]
@@ -120,6 +142,8 @@ class ShotScene:
         self._mi_meshes = {}
         self._last: dict[str, np.ndarray] = {}  # points last sent to Mitsuba, by mesh key
         self.cavity_meshes: list[str] = []  # meshes whose colour the mouth's cavity darkens
+        self.bsdfs: dict[str, dict] = {}  # by mesh key: the BSDF dict each mesh was made with
+        self.cavity_shades: dict[str, np.ndarray] = {}  # by mesh key, per render vertex
         for item in self.items:
             pts, normals = self._posed(item, t0)
             self._last[item.key] = pts
@@ -127,22 +151,12 @@ class ShotScene:
             prim = stage.GetPrimAtPath(item.mesh.path)
             cavity = read_cavity(prim, item.mesh.n_points)
             bsdf = materials.bsdf_for(prim)
-            props = mi.Properties()
-            props["bsdf"] = mi.load_dict(with_cavity(bsdf) if cavity is not None else bsdf)
-            m = mi.Mesh(item.key, len(item.mesh.corner_point), len(item.mesh.triangles),
-                        props=props, has_vertex_normals=True,
-                        has_vertex_texcoords=item.mesh.uvs is not None)
-            p = mi.traverse(m)
-            p["faces"] = type(p["faces"])(item.mesh.triangles.ravel())
-            p["vertex_positions"] = type(p["vertex_positions"])(pts.ravel())
-            p["vertex_normals"] = type(p["vertex_normals"])(normals.ravel())
-            if item.mesh.uvs is not None:
-                p["vertex_texcoords"] = type(p["vertex_texcoords"])(item.mesh.uvs.ravel())
+            self.bsdfs[item.key] = with_cavity(bsdf) if cavity is not None else bsdf
             if cavity is not None:
-                shade = cavity[item.mesh.corner_point] ** cavity_exponent
-                m.add_attribute(CAVITY_ATTRIBUTE, 1, shade.tolist())
+                self.cavity_shades[item.key] = cavity[item.mesh.corner_point] ** cavity_exponent
                 self.cavity_meshes.append(item.mesh.path)
-            p.update()
+            m = mitsuba_mesh(item.key, item.mesh, pts, normals, mi.load_dict(self.bsdfs[item.key]),
+                             self.cavity_shades.get(item.key))
             scene[item.key] = m
             self._mi_meshes[item.key] = m
         cam = find_camera(stage, camera)
@@ -156,6 +170,7 @@ class ShotScene:
             radius = 0.5 * float(np.linalg.norm(hi - lo))
             lights = rig_emitters(0.5 * (lo + hi), radius, self.view.origin, self.view.up)
         scene.update(lights)
+        self.scene_dict = scene  # what mi.load_dict was given (benchmarks rebuild from it)
         try:
             self.scene = mi.load_dict(scene)
         except RuntimeError as exc:

@@ -9,6 +9,7 @@ from batch_fixtures import tiny_head
 
 from diviseme.batch.manifest import read_manifest
 from diviseme.errors import ManifestError
+from diviseme.render.quality import resolve
 
 
 @pytest.fixture
@@ -77,8 +78,9 @@ def test_when_a_batch_renders_at_a_quality_then_the_preset_gives_samples_and_den
     more = Options(render=True, quality="review", spp=64)  # --spp overrides the samples only
     assert more.render_args() == ["--quality", "review", "--spp", "64"]
     assert (more.render_settings().spp, more.render_settings().denoise) == (64, True)
-    plain = Options(render=True)
-    assert (plain.render_settings().spp, plain.render_settings().denoise) == (64, False)
+    plain = Options(render=True)  # nothing asked for: the review preset, as render does
+    review = resolve("review")
+    assert (plain.render_settings().spp, plain.render_settings().denoise) == (review.spp, True)
     assert (plain.render_settings().width, plain.render_settings().height) == (None, None)
 
 

@@ -117,3 +117,33 @@ def test_on_cuda_the_optix_denoiser_is_used_and_helps(stage, reference):
     assert r.denoiser.name.startswith("OptiX")
     layers, _ = r.render(1002)
     assert face_ssim(layers["RGBA"], reference) > face_ssim(layers["raw"], reference)
+
+
+@pytest.mark.parametrize("guides", [{"prefilter": True}, {"prefilter": False, "clean_aux": True}])
+def test_guides_prefiltered_or_taken_as_clean_denoise_closer_and_repeat_exactly(stage, choice,
+                                                                                reference,
+                                                                                guides):
+    layers, _ = FrameRenderer(stage, Settings(W, H, 4), choice).render(1002)
+    denoiser = OidnDenoiser(**guides)
+    clean = denoise_layers(layers, denoiser, keep_raw=False)["RGBA"]
+    assert face_ssim(clean, reference) > face_ssim(layers["RGBA"], reference) + 0.1
+    again = denoise_layers(layers, denoiser, keep_raw=False)["RGBA"]  # the filters reused
+    assert np.array_equal(again, clean)
+    fresh = denoise_layers(layers, OidnDenoiser(**guides), keep_raw=False)["RGBA"]
+    assert np.array_equal(fresh, clean)
+    half = {k: v[::2, ::2] for k, v in layers.items()}  # another size: the filters remade
+    assert denoise_layers(half, denoiser, keep_raw=False)["RGBA"].shape == (H // 2, W // 2, 4)
+
+
+def test_the_render_denoiser_is_the_one_quality_json_describes(choice):
+    from diviseme.render.denoise import for_render
+    from diviseme.render.quality import denoiser_settings
+
+    if choice.variant.startswith("cuda"):
+        pytest.skip("CUDA variants use OptiX")
+    settings = denoiser_settings()
+    denoiser = for_render(choice.variant, W, H)
+    assert denoiser.quality == settings["quality"]
+    assert denoiser.prefilter == (settings["guides"] == "prefiltered")
+    assert denoiser.clean_aux == (settings["guides"] != "noisy")
+    assert f"{settings['quality']} quality" in denoiser.name

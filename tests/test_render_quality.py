@@ -34,13 +34,36 @@ def test_presets_resolve_to_the_settings_the_guide_documents():
     assert resolve("draft").spp < resolve("review").spp < resolve("final").spp
 
 
-def test_the_flags_given_override_the_preset_and_no_preset_keeps_the_old_default():
+def test_the_flags_given_override_the_preset_and_nothing_asked_for_is_the_review_preset():
     review = resolve("review")
     assert sample_settings("review", None, None) == (review.spp, review.denoise)
     assert sample_settings("review", 8, None) == (8, review.denoise)
     assert sample_settings("review", None, False) == (review.spp, False)
-    assert sample_settings(None, None, None) == (64, False)
+    assert sample_settings(None, None, None) == (review.spp, True)
+    assert sample_settings("none", None, None) == (64, False)
     assert sample_settings(None, 16, True) == (16, True)
+    assert sample_settings(None, 32, None) == (32, False)
+    assert sample_settings(None, None, False) == (64, False)
+
+
+def test_the_denoiser_entry_is_read_and_a_wrong_one_is_refused_naming_it(tmp_path):
+    from diviseme.render.quality import denoiser_settings
+
+    committed = denoiser_settings()
+    assert committed["quality"] in ("high", "balanced", "fast")
+    assert committed["guides"] in ("noisy", "clean", "prefiltered")
+    data = json.loads(PRESETS_PATH.read_text(encoding="utf-8"))
+    assert committed == data["denoiser"]
+    data["denoiser"] = {"quality": "high", "guides": "blurred"}
+    path = tmp_path / "quality.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(DatabaseError, match="guides must be one of noisy, clean, prefiltered, "
+                                            "not 'blurred'") as err:
+        denoiser_settings(path)
+    assert err.value.where == f"{path}: denoiser"
+    del data["denoiser"]  # an older file: OIDN's one pass, high quality, as before
+    path.write_text(json.dumps(data), encoding="utf-8")
+    assert denoiser_settings(path) == {"quality": "high", "guides": "noisy"}
 
 
 def test_an_unknown_preset_names_the_valid_ones():
@@ -83,3 +106,14 @@ def test_when_the_reference_shows_no_head_the_measure_says_so():
     empty = np.zeros((8, 8, 4))
     with pytest.raises(InputError, match="no head"):
         face_ssim(empty, empty)
+
+
+def test_the_denoiser_is_a_plain_dependency_so_presets_work_after_pip_install():
+    import tomllib
+
+    project = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml")
+                            .read_text(encoding="utf-8"))["project"]
+    names = [re.match(r"[A-Za-z0-9_.-]+", d)[0].lower() for d in project["dependencies"]]
+    assert "pyoidn" in names
+    assert project["optional-dependencies"]["denoise"] == ["pyoidn>=2.5"]  # the old extra
+    assert not any("pyoidn" in d for d in project["optional-dependencies"]["dev"])

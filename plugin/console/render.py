@@ -10,7 +10,9 @@ camera not given comes from the stage's UsdRenderSettings when it has them. Each
 atomically; --resume keeps frames already complete.
 
 --quality draft|review|final picks the sample count and denoising measured to reach that
-preset's quality (render/quality.json); --spp and --denoise/--no-denoise override it. A
+preset's quality (render/quality.json); without it a render is at the review preset (denoised)
+unless --spp or --denoise says otherwise, and --quality none is no preset (64 spp,
+undenoised); --spp and --denoise/--no-denoise override a preset's values. A
 denoised frame's RGBA is the denoised picture (what proxies, movies and compositors show);
 the raw beauty stays in the frame as the layer raw.R/G/B/A unless --no-keep-raw.
 
@@ -42,14 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", default=None,
                    help="WIDTHxHEIGHT (the stage's UsdRenderSettings, else 640x480)")
     p.add_argument("--spp", type=int, default=None,
-                   help="samples per pixel (the preset's; 64 without --quality); 0: the "
+                   help="samples per pixel (the preset's; 64 with --quality none); 0: the "
                         "preset's, for farm templates that must pass a number")
     p.add_argument("--quality", choices=["none", "draft", "review", "final"], default=None,
                    help="a preset of samples and denoising measured for that quality "
-                        "(none: no preset, as without --quality)")
+                        "(default: review, unless --spp or --denoise is given; none: no "
+                        "preset, 64 spp undenoised)")
     p.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
                    help="denoise with Open Image Denoise (OptiX on CUDA) "
-                        "(default: the preset's; off without --quality)")
+                        "(default: the preset's; off with --quality none)")
     p.add_argument("--keep-raw", action=argparse.BooleanOptionalAction, default=True,
                    help="keep the undenoised beauty as the layer raw.RGBA (on)")
     p.add_argument("--variant", default=None,
@@ -82,8 +85,6 @@ def body(args: argparse.Namespace) -> int:
 
     if args.spp == 0:  # a farm job parameter's "not given"
         args.spp = None
-    if args.quality == "none":
-        args.quality = None
     if args.threads is not None and args.threads < 1:
         raise InputError(f"--threads must be 1 or more, not {args.threads}")
     w, h = check_size(args.resolution, args.spp) or (None, None)
@@ -102,7 +103,7 @@ def body(args: argparse.Namespace) -> int:
             later = sum(s.compiled for s in k[1:])
             reuse = (f"; Dr.Jit compiled {k[0].compiled} kernels on the first frame and "
                      f"{later} on the {len(k) - 1} after it")
-        preset = f", --quality {args.quality}" if args.quality else ""
+        preset = f", --quality {args.quality}" if args.quality not in (None, "none") else ""
         info(args, f"diviseme render: {len(result.written)} frame(s) written to {args.output}, "
                    f"{spp} spp{', denoised' if denoise else ''}{preset}, "
                    f"{sum(steady) / len(steady):.2f} s/frame{reuse}")

@@ -1,0 +1,160 @@
+"""Time to the first review frame: `diviseme render SHOT --frames 1001` to the EXR on disk.
+
+A fresh process renders the sample shot's first frame at 640x480 with the command's
+defaults (the review preset), --runs times with a warm cache (Dr.Jit's kernels and
+diviseme's render buffers kept by an earlier run on the machine) and once cold (both
+caches empty). The head is measured as the sample stages hold it and as a binary .usdc
+copy made here (a shot beside it refers to it), so either format can be compared. One
+more child process times the phases of a warm first frame (imports, stage, variant,
+scene, render, denoise, EXR) to say where the time goes.
+
+Usage: python benchmarks/bench_first_frame.py [--runs 5] [--resolution 640x480]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+#: the phases of a first frame, timed in a child process (printed as JSON)
+_PHASES = r"""
+import json, sys, time
+t0 = time.perf_counter(); marks = {}
+def mark(name, since=[t0]):
+    now = time.perf_counter(); marks[name] = round(now - since[0], 3); since[0] = now
+from pathlib import Path
+from diviseme.pipeline.render import RenderSettings
+from diviseme.render import exr
+from diviseme.render.frames import FrameRenderer, Settings
+from diviseme.render.quality import sample_settings
+from diviseme.render.scene import open_stage
+from diviseme.render.variants import choose
+mark("imports")
+stage = open_stage(sys.argv[1]); mark("open the stage")
+choice = choose(None); mark("choose the variant")
+w, h = (int(v) for v in sys.argv[2].split("x"))
+spp, denoise = sample_settings(None, None, None)
+r = FrameRenderer(sys.argv[1], Settings(w, h, spp, denoise=denoise), choice, stage=stage)
+mark("build the scene")
+import mitsuba as mi, numpy as np
+frame = int(r.shot.start)
+r.shot.pose(frame); mark("pose")
+img = np.array(mi.render(r.shot.scene, seed=0, spp=spp), dtype=np.float32)
+mark("render (Mitsuba)")
+layers = {"RGBA": img[..., 0:4], "depth": img[..., 4], "normal": img[..., 5:8],
+          "albedo": img[..., 8:11]}
+from diviseme.render.denoise import denoise_layers
+layers = denoise_layers(layers, r.denoiser); mark("denoise")
+from diviseme.render.frames import KernelStats
+exr.write_frame(Path(sys.argv[3]), layers, r.metadata(frame, KernelStats(), 0.0))
+mark("write the EXR")
+marks["total"] = round(time.perf_counter() - t0, 3)
+print(json.dumps(marks))
+"""
+
+
+def _shot() -> Path:
+    shot = REPO / "sample_stages" / "shots" / "all-visemes" / "shot.usda"
+    if not shot.is_file():
+        raise SystemExit("bench_first_frame: no sample shot; run 'make samples'")
+    return shot
+
+
+def usdc_copy(shot: Path, folder: Path) -> Path:
+    """The shot with its head as a binary .usdc: the head's layer exported beside a copy of
+    the shot whose reference names it (textures copied so the head's paths resolve)."""
+    from pxr import Sdf, Usd
+
+    stage = Usd.Stage.Open(str(shot))
+    head = next(layer for layer in stage.GetUsedLayers()
+                if layer.realPath and Path(layer.realPath).name == "head.usda")
+    Sdf.Layer.FindOrOpen(head.realPath).Export(str(folder / "head.usdc"))
+    textures = Path(head.realPath).parent / "textures"
+    if textures.is_dir():
+        shutil.copytree(textures, folder / "textures")
+    for name in ("shot.anim.usda", "input.json"):
+        if (shot.parent / name).exists():
+            shutil.copy(shot.parent / name, folder / name)
+    text = shot.read_text(encoding="utf-8")
+    text = text.replace("@diviseme_sample_head.usda@", "@./head.usdc@")
+    (folder / "shot.usda").write_text(text, encoding="utf-8")
+    return folder / "shot.usda"
+
+
+def _run(shot: Path, out: Path, env: dict, resolution: str) -> float:
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "diviseme", "render", str(shot), "-o", str(out),
+                    "--frames", "1001", "--resolution", resolution, "--quiet"],
+                   check=True, env=env, capture_output=True)
+    seconds = time.perf_counter() - t
+    if not list(out.glob("*.1001.exr")):
+        raise RuntimeError(f"no EXR written in {out}")
+    shutil.rmtree(out)
+    return seconds
+
+
+def _load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=int, default=5, help="warm runs a head format (median)")
+    p.add_argument("--resolution", default="640x480")
+    args = p.parse_args(argv)
+    shot = _shot()
+    out: dict = {"resolution": args.resolution, "runs": args.runs}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "usdc").mkdir()
+        shots = {"usda": shot, "usdc": usdc_copy(shot, tmp / "usdc")}
+        # Dr.Jit's kernel cache and diviseme's caches, empty at first: the cold run fills them
+        env = dict(os.environ, DRJIT_CACHE_DIR=str(tmp / "drjit"),
+                   XDG_CACHE_HOME=str(tmp / "cache"))
+        user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        probe = user_cache / "diviseme" / "llvm-probe.json"
+        if probe.is_file():  # the LLVM probe's verdict is not what is measured here
+            (tmp / "cache" / "diviseme").mkdir(parents=True)
+            shutil.copy(probe, tmp / "cache" / "diviseme" / probe.name)
+        for fmt, path in shots.items():
+            if fmt == "usda":
+                load = _load()
+                cold = _run(path, tmp / "frames", env, args.resolution)
+                out["cold_s"] = {"seconds": round(cold, 2), "load": load,
+                                 "head": fmt}
+            warm = []
+            loads = []
+            for _ in range(args.runs):
+                loads.append(_load())
+                warm.append(_run(path, tmp / "frames", env, args.resolution))
+            out[f"warm_{fmt}"] = {"median_s": round(float(np.median(warm)), 2),
+                                  "min_s": round(min(warm), 2), "max_s": round(max(warm), 2),
+                                  "load": [min(loads), max(loads)]}
+            print(f"first frame, {args.resolution}, head as {fmt}: warm {np.median(warm):.2f} s "
+                  f"median of {args.runs} ({min(warm):.2f}-{max(warm):.2f}), load average "
+                  f"{min(loads)}-{max(loads)}"
+                  + (f"; cold {cold:.2f} s" if fmt == "usda" else ""))
+        phases = subprocess.run([sys.executable, "-c", _PHASES, str(shots["usdc"]),
+                                 args.resolution, str(tmp / "phases.exr")], check=True,
+                                env=env, capture_output=True, text=True)
+        out["phases_usdc_warm_s"] = json.loads(phases.stdout.strip().splitlines()[-1])
+        print("where the warm first frame's time goes (.usdc head): " + ", ".join(
+            f"{k} {v:.2f} s" for k, v in out["phases_usdc_warm_s"].items()))
+    for key, value in out.items():
+        print(f"{key}: {value}")
+    return out
+
+
+if __name__ == "__main__":
+    main()

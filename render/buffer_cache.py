@@ -1,0 +1,113 @@
+"""Render buffers (triangulated meshes, linear textures) kept on disk between renders.
+
+Building a shot's scene spends most of its time turning USD meshes into render triangles
+and decoding 8-bit textures to linear floats; both depend only on their sources, so they
+are kept in ``$XDG_CACHE_HOME/diviseme/render-buffers`` and read back by the next render
+of the same head. An entry is found by a key made of what it was made from: for a mesh,
+the file identity (real path, size, modification time) of every layer that holds an
+opinion on the prim, its path and the time code read; for a texture, the image file's
+identity, the colour space and the scale and bias. A layer that is anonymous or has
+unsaved edits has no identity, so its meshes are always read from the stage. A cache
+that cannot be read or written only costs the next render the work.
+``DIVISEME_RENDER_CACHE=0`` turns it off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: bumped whenever what is cached (or how it is made) changes, so old entries are not read
+VERSION = 1
+KEEP = 256  # entries kept; the least recently used go first
+
+
+def enabled() -> bool:
+    return os.environ.get("DIVISEME_RENDER_CACHE", "1").strip().lower() not in ("0", "off",
+                                                                               "no", "false")
+
+
+def folder() -> Path:
+    """$XDG_CACHE_HOME/diviseme/render-buffers (~/.cache when it is not set)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "diviseme" / "render-buffers"
+
+
+def file_identity(path: str | os.PathLike) -> str | None:
+    """'real path, size, modification time' of a file, or None when it cannot be stat'ed."""
+    try:
+        real = os.path.realpath(path)
+        st = os.stat(real)
+    except (OSError, ValueError):
+        return None
+    return f"{real} {st.st_size} {st.st_mtime_ns}"
+
+
+def layer_identity(layer) -> str | None:
+    """A saved layer's file identity; None for an anonymous layer or one with unsaved edits."""
+    if layer is None or layer.anonymous or layer.dirty or not layer.realPath:
+        return None
+    return file_identity(layer.realPath)
+
+
+def mesh_key(prim, time_code: float) -> str | None:
+    """The key of a mesh's render buffers: every layer with an opinion on the prim, its path
+    and the time its topology is read at; None when a layer has no file identity."""
+    parts = [f"mesh {VERSION}", str(prim.GetPath()), repr(float(time_code))]
+    for spec in prim.GetPrimStack():
+        identity = layer_identity(spec.layer)
+        if identity is None:
+            return None
+        parts.append(identity)
+    return _digest(parts)
+
+
+def texture_key(path: str, space: str, scale, bias) -> str | None:
+    identity = file_identity(path)
+    if identity is None:
+        return None
+    ocio = os.environ.get("OCIO", "")  # another config may decode sRGB otherwise
+    return _digest([f"texture {VERSION}", identity, space, repr(scale), repr(bias), ocio])
+
+
+def _digest(parts: list[str]) -> str:
+    return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()[:32]
+
+
+def load(key: str | None) -> dict[str, np.ndarray] | None:
+    """The arrays stored under ``key``, or None when there are none (or they are unreadable)."""
+    if key is None or not enabled():
+        return None
+    path = folder() / f"{key}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+        os.utime(path)  # recently used: pruned last
+    except (OSError, ValueError, KeyError, EOFError):
+        return None
+    return arrays
+
+
+def store(key: str | None, arrays: dict[str, np.ndarray]) -> None:
+    """Keep ``arrays`` under ``key`` (written atomically); failures are silent."""
+    if key is None or not enabled():
+        return
+    from diviseme.atomic import atomic_path
+    from diviseme.errors import DivisemeError
+
+    target = folder() / f"{key}.npz"
+    with contextlib.suppress(OSError, DivisemeError, ValueError):
+        with atomic_path(target) as tmp, open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+        _prune()
+
+
+def _prune() -> None:
+    entries = sorted(folder().glob("*.npz"), key=lambda p: p.stat().st_mtime_ns)
+    for old in entries[:-KEEP]:
+        with contextlib.suppress(OSError):
+            old.unlink()
