@@ -74,9 +74,11 @@ def _shot() -> Path:
 def usdc_copy(shot: Path, folder: Path) -> Path:
     """The shot with its head as a binary .usdc: the head's layer exported beside a copy of
     the shot whose reference names it (textures copied so the head's paths resolve)."""
-    from pxr import Sdf, Usd
+    from pxr import Sdf
 
-    stage = Usd.Stage.Open(str(shot))
+    from diviseme.render.scene import open_stage  # with the bundled head's search path
+
+    stage = open_stage(shot)
     head = next(layer for layer in stage.GetUsedLayers()
                 if layer.realPath and Path(layer.realPath).name == "head.usda")
     Sdf.Layer.FindOrOpen(head.realPath).Export(str(folder / "head.usdc"))

@@ -90,6 +90,63 @@ def _crop(ref, raw, clean, target: Path) -> None:
         buf.write(str(tmp), oiio.UINT8)
 
 
+def time_side_by_side(stage: Path, choice, review, raw_spp: int, equal_spp: int | None,
+                      sizes: list[str], time_frames: int) -> dict:
+    """Seconds a frame of the review preset (pose, render, denoise, EXR) against bare
+    Mitsuba at ``raw_spp`` (the review target's raw count) and ``equal_spp`` (the count
+    at the SSIM the preset measured), frames alternating so all see the same load."""
+    import mitsuba as mi
+
+    from diviseme.render import exr
+    from diviseme.render.frames import FrameRenderer, Settings
+    from diviseme.render.overlap import FrameWriter
+
+    timing: dict = {}
+    raw_counts = sorted({raw_spp, equal_spp or raw_spp})
+    with tempfile.TemporaryDirectory() as tmp:
+        for size in sizes:
+            tw, th = (int(v) for v in size.split("x"))
+            ours = FrameRenderer(stage, Settings(tw, th, review.spp, denoise=review.denoise), choice)
+            bare = FrameRenderer(stage, Settings(tw, th, raw_spp), choice)
+            first = int(ours.shot.start)
+            ours.render(first)
+            for n in raw_counts:
+                mi.render(bare.shot.scene, seed=0, spp=n)
+            t_ours, t_bare = [], {n: [] for n in raw_counts}
+            with FrameWriter() as writer:
+                for i in range(time_frames):  # alternate, so all see the same load
+                    f = first + 1 + i
+                    t = time.perf_counter()
+                    layers, stats = ours.render(f)
+                    meta = ours.metadata(f, stats, 0.0)
+                    writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
+                        exr.frame_path(tmp, "q", f), layers, meta), lambda path: None)
+                    t_ours.append(time.perf_counter() - t)
+                    for n in raw_counts:
+                        t = time.perf_counter()
+                        np.array(mi.render(bare.shot.scene, seed=0, spp=n))
+                        t_bare[n].append(time.perf_counter() - t)
+                t = time.perf_counter()
+            t_ours[-1] += time.perf_counter() - t  # the last write's wait
+            o = float(np.median(t_ours))
+            entry = {"review_s_per_frame": round(o, 3), "frames": time_frames,
+                     "review_spread_s": [round(min(t_ours), 3), round(max(t_ours), 3)],
+                     "load": round(os.getloadavg()[0], 2)}
+            for n in raw_counts:
+                b = float(np.median(t_bare[n]))
+                entry[f"bare_{n}spp_s_per_frame"] = round(b, 3)
+                entry[f"speedup_against_{n}spp"] = round(b / o, 2)
+            if equal_spp:
+                entry["speedup_equal_ssim"] = entry[f"speedup_against_{equal_spp}spp"]
+            entry["speedup_at_target"] = entry[f"speedup_against_{raw_spp}spp"]
+            timing[size] = entry
+            print(f"{size}: review preset {o:.3f} s/frame; bare Mitsuba "
+                  + ", ".join(f"at {n} spp {entry[f'bare_{n}spp_s_per_frame']:.3f} s/frame "
+                              f"({entry[f'speedup_against_{n}spp']:.2f}x)" for n in raw_counts))
+            del ours, bare
+    return timing
+
+
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--width", type=int, default=240)
@@ -100,8 +157,21 @@ def main(argv: list[str] | None = None) -> dict:
                    help="WxH for the side-by-side timing (240x180 and 640x480)")
     p.add_argument("--time-frames", type=int, default=3, help="timed frames a size (median)")
     p.add_argument("--crop", default=None, help="write reference | raw | denoised here")
+    p.add_argument("--timing-only", default=None, metavar="RAW[,EQUAL]",
+                   help="only the side-by-side timing, against these raw counts (those an "
+                        "earlier run found: the review target's and the equal-SSIM one)")
     args = p.parse_args(argv)
     sizes = args.time_size or ["240x180", "640x480"]
+    if args.timing_only:
+        from diviseme.render.quality import presets
+        from diviseme.render.variants import choose
+
+        counts = [int(v) for v in args.timing_only.split(",")]
+        timing = time_side_by_side(sample_shot(), choose("llvm_ad_rgb"), presets()["review"],
+                                   counts[0], counts[-1] if len(counts) > 1 else None, sizes,
+                                   args.time_frames)
+        print(f"timing: {timing}")
+        return {"timing": timing}
 
     from diviseme.render.denoise import OidnDenoiser, denoise_layers
     from diviseme.render.frames import FrameRenderer, Settings
@@ -192,54 +262,8 @@ def main(argv: list[str] | None = None) -> dict:
         _crop(refs[k], raw_img, keep[(review.spp, k)][1], Path(args.crop))
         print(f"crop written to {args.crop}")
 
-    import mitsuba as mi
-
-    from diviseme.render import exr
-    from diviseme.render.overlap import FrameWriter
-
-    out["timing"] = {}
-    raw_counts = sorted({raw_spp, equal_spp or raw_spp})
-    with tempfile.TemporaryDirectory() as tmp:
-        for size in sizes:
-            tw, th = (int(v) for v in size.split("x"))
-            ours = FrameRenderer(stage, Settings(tw, th, review.spp, denoise=review.denoise), choice)
-            bare = FrameRenderer(stage, Settings(tw, th, raw_spp), choice)
-            first = int(ours.shot.start)
-            ours.render(first)
-            for n in raw_counts:
-                mi.render(bare.shot.scene, seed=0, spp=n)
-            t_ours, t_bare = [], {n: [] for n in raw_counts}
-            with FrameWriter() as writer:
-                for i in range(args.time_frames):  # alternate, so all see the same load
-                    f = first + 1 + i
-                    t = time.perf_counter()
-                    layers, stats = ours.render(f)
-                    meta = ours.metadata(f, stats, 0.0)
-                    writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
-                        exr.frame_path(tmp, "q", f), layers, meta), lambda path: None)
-                    t_ours.append(time.perf_counter() - t)
-                    for n in raw_counts:
-                        t = time.perf_counter()
-                        np.array(mi.render(bare.shot.scene, seed=0, spp=n))
-                        t_bare[n].append(time.perf_counter() - t)
-                t = time.perf_counter()
-            t_ours[-1] += time.perf_counter() - t  # the last write's wait
-            o = float(np.median(t_ours))
-            entry = {"review_s_per_frame": round(o, 3), "frames": args.time_frames,
-                     "review_spread_s": [round(min(t_ours), 3), round(max(t_ours), 3)],
-                     "load": round(os.getloadavg()[0], 2)}
-            for n in raw_counts:
-                b = float(np.median(t_bare[n]))
-                entry[f"bare_{n}spp_s_per_frame"] = round(b, 3)
-                entry[f"speedup_against_{n}spp"] = round(b / o, 2)
-            if equal_spp:
-                entry["speedup_equal_ssim"] = entry[f"speedup_against_{equal_spp}spp"]
-            entry["speedup_at_target"] = entry[f"speedup_against_{raw_spp}spp"]
-            out["timing"][size] = entry
-            print(f"{size}: review preset {o:.3f} s/frame; bare Mitsuba "
-                  + ", ".join(f"at {n} spp {entry[f'bare_{n}spp_s_per_frame']:.3f} s/frame "
-                              f"({entry[f'speedup_against_{n}spp']:.2f}x)" for n in raw_counts))
-            del ours, bare
+    out["timing"] = time_side_by_side(stage, choice, review, raw_spp, equal_spp, sizes,
+                                      args.time_frames)
     for key, value in out.items():
         print(f"{key}: {value}")
     missed = [f"{name} (SSIM {e['measured_ssim']} < {e['min_ssim']})"
