@@ -5,7 +5,8 @@ and decoding 8-bit textures to linear floats; both depend only on their sources,
 are kept in ``$XDG_CACHE_HOME/diviseme/render-buffers`` and read back by the next render
 of the same head. An entry is found by a key made of what it was made from: for a mesh,
 the file identity (real path, size, modification time) of every layer that holds an
-opinion on the prim, its path and the time code read; for a texture, the image file's
+opinion on the prim with the path of that opinion (a variant's is its own), the prim's
+path and the time code read; for a texture, the image file's
 identity, the colour space and the scale and bias. A layer that is anonymous or has
 unsaved edits has no identity, so its meshes are always read from the stage. A cache
 that cannot be read or written only costs the next render the work.
@@ -62,7 +63,7 @@ def mesh_key(prim, time_code: float) -> str | None:
         identity = layer_identity(spec.layer)
         if identity is None:
             return None
-        parts.append(identity)
+        parts.append(f"{identity} {spec.path}")  # the spec's path tells variants apart
     return _digest(parts)
 
 
@@ -86,9 +87,10 @@ def load(key: str | None) -> dict[str, np.ndarray] | None:
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
-        os.utime(path)  # recently used: pruned last
     except (OSError, ValueError, KeyError, EOFError):
         return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # recently used: pruned last
     return arrays
 
 

@@ -138,3 +138,27 @@ def test_a_texture_decoded_once_is_read_back_with_the_same_linear_pixels(tmp_pat
     other = np.array(_cached_linear(str(png), "sRGB", tex, Usd.TimeCode.Default()))
     assert len(list(cache_here.glob("*.npz"))) == 2
     assert np.allclose(other[..., 0], 2 * want[..., 0])
+
+
+def test_each_variant_of_a_mesh_is_its_own_entry(tmp_path, cache_here):
+    path = tmp_path / "variants.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    root = stage.DefinePrim("/Root", "Xform")
+    shapes = root.GetVariantSets().AddVariantSet("shape")
+    for name, n in (("one", 1), ("two", 2)):
+        shapes.AddVariant(name)
+        shapes.SetVariantSelection(name)
+        with shapes.GetVariantEditContext():
+            mesh = UsdGeom.Mesh.Define(stage, "/Root/M")
+            mesh.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0)])
+            mesh.CreateFaceVertexCountsAttr([3] * n)
+            mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 1, 3, 2][:3 * n])
+    shapes.SetVariantSelection("one")
+    stage.GetRootLayer().Save()
+    stage = Usd.Stage.Open(str(path))
+    first = read_mesh_cached(UsdGeom.Mesh(stage.GetPrimAtPath("/Root/M")), T)
+    stage.SetEditTarget(stage.GetSessionLayer())  # the file stays as it is
+    stage.GetPrimAtPath("/Root").GetVariantSets().GetVariantSet("shape").SetVariantSelection("two")
+    second = read_mesh_cached(UsdGeom.Mesh(stage.GetPrimAtPath("/Root/M")), T)
+    assert (len(first.triangles), len(second.triangles)) == (1, 2)
+    assert len(list(cache_here.glob("*.npz"))) == 2
