@@ -206,7 +206,7 @@ def test_when_frames_are_given_then_they_are_a_job_parameter_expanded_by_openjd(
                         "{{Param.Resolution}}", "--quality", "{{Param.Quality}}", "--spp",
                         "{{Param.Spp}}"]
     assert params["Quality"]["allowedValues"] == ["none", "draft", "review", "final"]
-    assert params["Quality"]["default"] == "none"  # as diviseme render without --quality
+    assert params["Quality"]["default"] == "none"  # as diviseme render --quality none
     assert params["Quality"]["userInterface"]["control"] == "DROPDOWN_LIST"
 
 

@@ -45,7 +45,7 @@ def build_parser():
                         "parameter, 0 there meaning the preset's")
     p.add_argument("--quality", choices=["none", "draft", "review", "final"], default=None,
                    help="render quality preset, the Quality job parameter (default: none, "
-                        "64 spp undenoised as diviseme render without --quality)")
+                        "64 spp undenoised as diviseme render --quality none)")
     p.add_argument("--generate-tasks", type=int, default=1,
                    help="split the generate step into this many tasks (--shard I/K)")
     p.add_argument("--validate", action="store_true", help="validate each shot in the generate step")
