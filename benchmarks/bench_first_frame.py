@@ -3,8 +3,8 @@
 A fresh process renders the sample shot's first frame at 640x480 with the command's
 defaults (the review preset), --runs times with a warm cache (Dr.Jit's kernels and
 diviseme's render buffers kept by an earlier run on the machine) and once cold (both
-caches empty). The head is measured as the sample stages hold it and as a binary .usdc
-copy made here (a shot beside it refers to it), so either format can be compared. One
+caches empty). The head is measured as the sample stages hold it and as a copy in the
+other format made here (.usda for a .usdc head; a shot beside it refers to it). One
 more child process times the phases of a warm first frame (imports, stage, variant,
 scene, render, denoise, EXR) to say where the time goes.
 
@@ -71,17 +71,20 @@ def _shot() -> Path:
     return shot
 
 
-def usdc_copy(shot: Path, folder: Path) -> Path:
-    """The shot with its head as a binary .usdc: the head's layer exported beside a copy of
-    the shot whose reference names it (textures copied so the head's paths resolve)."""
+def head_copy(shot: Path, folder: Path) -> tuple[str, str, Path]:
+    """The shot with its head in the other format (.usda for a .usdc head, and the other way
+    round): the head's layer exported beside a copy of the shot whose reference names it
+    (textures copied so the head's paths resolve). Returns (own format, copy's, shot)."""
     from pxr import Sdf
 
     from diviseme.render.scene import open_stage  # with the bundled head's search path
 
     stage = open_stage(shot)
     head = next(layer for layer in stage.GetUsedLayers()
-                if layer.realPath and Path(layer.realPath).name == "head.usda")
-    Sdf.Layer.FindOrOpen(head.realPath).Export(str(folder / "head.usdc"))
+                if layer.realPath and Path(layer.realPath).stem == "head")
+    own = Path(head.realPath).suffix.lstrip(".")
+    other = "usda" if own == "usdc" else "usdc"
+    Sdf.Layer.FindOrOpen(head.realPath).Export(str(folder / f"head.{other}"))
     textures = Path(head.realPath).parent / "textures"
     if textures.is_dir():
         shutil.copytree(textures, folder / "textures")
@@ -89,9 +92,9 @@ def usdc_copy(shot: Path, folder: Path) -> Path:
         if (shot.parent / name).exists():
             shutil.copy(shot.parent / name, folder / name)
     text = shot.read_text(encoding="utf-8")
-    text = text.replace("@diviseme_sample_head.usda@", "@./head.usdc@")
+    text = text.replace("@diviseme_sample_head.usda@", f"@./head.{other}@")
     (folder / "shot.usda").write_text(text, encoding="utf-8")
-    return folder / "shot.usda"
+    return own, other, folder / "shot.usda"
 
 
 def _run(shot: Path, out: Path, env: dict, resolution: str) -> float:
@@ -119,8 +122,9 @@ def main(argv: list[str] | None = None) -> dict:
     out: dict = {"resolution": args.resolution, "runs": args.runs}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / "usdc").mkdir()
-        shots = {"usda": shot, "usdc": usdc_copy(shot, tmp / "usdc")}
+        (tmp / "copy").mkdir()
+        own, other, copied = head_copy(shot, tmp / "copy")
+        shots = {own: shot, other: copied}
         # Dr.Jit's kernel cache and diviseme's caches, empty at first: the cold run fills them
         env = dict(os.environ, DRJIT_CACHE_DIR=str(tmp / "drjit"),
                    XDG_CACHE_HOME=str(tmp / "cache"))
@@ -130,7 +134,7 @@ def main(argv: list[str] | None = None) -> dict:
             (tmp / "cache" / "diviseme").mkdir(parents=True)
             shutil.copy(probe, tmp / "cache" / "diviseme" / probe.name)
         for fmt, path in shots.items():
-            if fmt == "usda":
+            if fmt == own:
                 load = _load()
                 cold = _run(path, tmp / "frames", env, args.resolution)
                 out["cold_s"] = {"seconds": round(cold, 2), "load": load,
@@ -146,7 +150,7 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"first frame, {args.resolution}, head as {fmt}: warm {np.median(warm):.2f} s "
                   f"median of {args.runs} ({min(warm):.2f}-{max(warm):.2f}), load average "
                   f"{min(loads)}-{max(loads)}"
-                  + (f"; cold {cold:.2f} s" if fmt == "usda" else ""))
+                  + (f"; cold {cold:.2f} s" if fmt == own else ""))
         phases = subprocess.run([sys.executable, "-c", _PHASES, str(shots["usdc"]),
                                  args.resolution, str(tmp / "phases.exr")], check=True,
                                 env=env, capture_output=True, text=True)

@@ -41,7 +41,7 @@ def _peak_mb() -> float:
 def _stage(folder: Path) -> Path:
     """The sample shot when it exists, else the test suite's small animated head."""
     shots = sorted((REPO / "sample_stages" / "shots").glob("*/shot.usda"))
-    if shots and (REPO / "sample_stages" / "head" / "head.usda").is_file():
+    if shots and (REPO / "sample_stages" / "head" / "head.usdc").is_file():
         return shots[0]
     sys.path.insert(0, str(REPO / "tests"))
     from render_fixtures import build_head_stage
@@ -55,7 +55,11 @@ def posed_dict(shot, frame: float) -> dict:
     from pxr import Usd
 
     tc = Usd.TimeCode(frame)
-    meshes = {item.key: (item, *shot._posed(item, tc)) for item in shot.items}
+    meshes = {}
+    for item in shot.items:
+        pts, normals = shot._posed(item, tc)
+        for key in item.parts:  # one Mitsuba mesh a material
+            meshes[key] = (item, shot.part_triangles[key], pts, normals)
     rest = {k: v for k, v in shot.scene_dict.items() if k not in meshes}
     return {"rest": rest, "meshes": meshes}
 
@@ -70,9 +74,9 @@ def bare_frame(shot, frame: float, spp: int, folder: Path) -> float:
     parts = posed_dict(shot, frame)
     t = time.perf_counter()
     scene = dict(parts["rest"])
-    for key, (item, pts, normals) in parts["meshes"].items():
-        scene[key] = mitsuba_mesh(key, item.mesh, pts, normals,
-                                  mi.load_dict(shot.bsdfs[key]), shot.cavity_shades.get(key))
+    for key, (item, triangles, pts, normals) in parts["meshes"].items():
+        scene[key] = mitsuba_mesh(key, item.mesh, pts, normals, mi.load_dict(shot.bsdfs[key]),
+                                  shot.cavity_shades.get(key), triangles)
     img = np.array(mi.render(mi.load_dict(scene), seed=0, spp=spp), dtype=np.float32)
     names = ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B"]
     bitmap = mi.Bitmap(img, pixel_format=mi.Bitmap.PixelFormat.MultiChannel,

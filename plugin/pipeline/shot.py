@@ -66,6 +66,15 @@ def read_source(settings: ShotSettings, log: Log | None = None,
     from ..speech.audio import read_audio
 
     audio = read_audio(s.path)
+    if s.text is None:  # no transcript: the phones are recognised from the audio
+        from ..speech.recognition import recognise
+
+        started = None if audio.duration < 5.0 else (
+            lambda: log(f"recognising the phones of {audio.duration:.2f} s of audio with "
+                        "PocketSphinx (no transcript)"))
+        result = recognise(audio, unknown=s.unknown, source=where or s.path,
+                           min_confidence=s.min_confidence, on_start=started)
+        return Spoken(result.utterance, alignment=result, audio=audio)
     floor = alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
     # a take worth waiting for says so as decoding starts; a short one stays quiet, so a
     # refusal of its transcript is one line
@@ -150,7 +159,7 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
               add_to: bool = False) -> ShotResult:
     """Write the shot stage ``output`` (``add_to``: add a character to that existing shot) and its animation layer (and WAV, TextGrid) from ``settings``.
 
-    ``layer`` defaults to OUTPUT.anim.<ext>; a text source's WAV to OUTPUT.wav beside the
+    ``layer`` defaults to OUTPUT.anim.usdc (``settings.layer_format``); a text source's WAV to OUTPUT.wav beside the
     shot; ``alignment_file`` saves an audio source's alignment as a TextGrid. Every file is
     written atomically and nothing is left when any step fails. Status lines go to ``log``.
     """
@@ -183,6 +192,7 @@ def make_shot(settings: ShotSettings, output: str | os.PathLike, *,
                           text=text, mapping=settings.mapping, camera=settings.camera,
                           skel_root=settings.skel_root, prim_path=settings.prim_path,
                           copy=settings.copy_head, add_to=add_to, keys=settings.keys,
+                          layer_format=settings.layer_format,
                           provenance=provenance(settings, audio_file))
 
     rate = None
