@@ -20,7 +20,7 @@ from diviseme.usd.open_stage import open_stage as open_usd
 from diviseme.usd.schema import stage_frame_rate
 
 from .camera import View, find_camera, framing_view, sensor_dict, usd_view
-from .geometry import RenderMesh, read_mesh, renderable_meshes
+from .geometry import RenderMesh, read_mesh_cached, renderable_meshes
 from .lights import rig_emitters, usd_emitters
 from .materials import CAVITY_ATTRIBUTE, MaterialLibrary, with_cavity
 
@@ -70,6 +70,30 @@ def render_space(stage: Usd.Stage) -> np.ndarray:
         # Z up -> Y up: (x, y, z) -> (x, z, -y)
         matrix[:3, :3] = scale * np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float)
     return matrix
+
+
+def mitsuba_mesh(key: str, mesh: RenderMesh, points: np.ndarray, normals: np.ndarray, bsdf,
+                 cavity_shade: np.ndarray | None = None, triangles: np.ndarray | None = None):
+    """A Mitsuba mesh of ``mesh``'s triangles (or the subset ``triangles``, one material's)
+    at ``points`` (per render vertex), with its BSDF and the mouth's cavity term as a vertex
+    attribute when it has one."""
+    import mitsuba as mi
+
+    props = mi.Properties()
+    props["bsdf"] = bsdf
+    triangles = mesh.triangles if triangles is None else triangles
+    m = mi.Mesh(key, len(mesh.corner_point), len(triangles), props=props,
+                has_vertex_normals=True, has_vertex_texcoords=mesh.uvs is not None)
+    p = mi.traverse(m)
+    p["faces"] = type(p["faces"])(triangles.ravel())
+    p["vertex_positions"] = type(p["vertex_positions"])(points.ravel())
+    p["vertex_normals"] = type(p["vertex_normals"])(normals.ravel())
+    if mesh.uvs is not None:
+        p["vertex_texcoords"] = type(p["vertex_texcoords"])(mesh.uvs.ravel())
+    if cavity_shade is not None:
+        m.add_attribute(CAVITY_ATTRIBUTE, 1, cavity_shade.tolist())
+    p.update()
+    return m
 
 
 @dataclass
@@ -122,7 +146,7 @@ class ShotScene:
         self.poser = SkelPoser(stage)
         self.items: list[_Item] = []
         for n, prim in enumerate(renderable_meshes(stage, t0)):
-            mesh = read_mesh(prim, t0)
+            mesh = read_mesh_cached(prim, t0)
             if mesh is None:
                 continue
             d = self.poser.deformers[mesh.path]
@@ -144,6 +168,9 @@ class ShotScene:
         self._mi_meshes = {}
         self._last: dict[str, np.ndarray] = {}  # points last sent to Mitsuba, by mesh key
         self.cavity_meshes: list[str] = []  # meshes whose colour the mouth's cavity darkens
+        self.bsdfs: dict[str, dict] = {}  # by mesh key: the BSDF dict each mesh was made with
+        self.cavity_shades: dict[str, np.ndarray] = {}  # by mesh key, per render vertex
+        self.part_triangles: dict[str, np.ndarray] = {}  # by mesh key: its material's triangles
         for item in self.items:
             pts, normals = self._posed(item, t0)
             self._last[item.key] = pts
@@ -151,25 +178,18 @@ class ShotScene:
             prim = stage.GetPrimAtPath(item.mesh.path)
             cavity = read_cavity(prim, item.mesh.n_points)
             keys = []
+            shade = (cavity[item.mesh.corner_point] ** cavity_exponent
+                     if cavity is not None else None)
             for n_part, (mask, bsdf) in enumerate(_material_parts(prim, item.mesh, materials)):
                 masked = masked or bsdf.get("type") == "mask"
                 key = item.key if n_part == 0 else f"{item.key}_p{n_part}"
                 triangles = item.mesh.triangles if mask is None else item.mesh.triangles[mask]
-                props = mi.Properties()
-                props["bsdf"] = mi.load_dict(with_cavity(bsdf) if cavity is not None else bsdf)
-                m = mi.Mesh(key, len(item.mesh.corner_point), len(triangles), props=props,
-                            has_vertex_normals=True,
-                            has_vertex_texcoords=item.mesh.uvs is not None)
-                p = mi.traverse(m)
-                p["faces"] = type(p["faces"])(triangles.ravel())
-                p["vertex_positions"] = type(p["vertex_positions"])(pts.ravel())
-                p["vertex_normals"] = type(p["vertex_normals"])(normals.ravel())
-                if item.mesh.uvs is not None:
-                    p["vertex_texcoords"] = type(p["vertex_texcoords"])(item.mesh.uvs.ravel())
-                if cavity is not None:
-                    shade = cavity[item.mesh.corner_point] ** cavity_exponent
-                    m.add_attribute(CAVITY_ATTRIBUTE, 1, shade.tolist())
-                p.update()
+                self.bsdfs[key] = with_cavity(bsdf) if cavity is not None else bsdf
+                self.part_triangles[key] = triangles
+                if shade is not None:
+                    self.cavity_shades[key] = shade
+                m = mitsuba_mesh(key, item.mesh, pts, normals, mi.load_dict(self.bsdfs[key]),
+                                 shade, triangles)
                 scene[key] = m
                 self._mi_meshes[key] = m
                 keys.append(key)
@@ -193,6 +213,7 @@ class ShotScene:
             radius = 0.5 * float(np.linalg.norm(hi - lo))
             lights = rig_emitters(0.5 * (lo + hi), radius, self.view.origin, self.view.up)
         scene.update(lights)
+        self.scene_dict = scene  # what mi.load_dict was given (benchmarks rebuild from it)
         try:
             self.scene = mi.load_dict(scene)
         except RuntimeError as exc:
