@@ -40,9 +40,20 @@ class VisemeTable:
             for symbol in group.members:
                 self._assign(symbol, group.id, where)
         self.rules = list(data.get("rules", []))
+        #: phonemes that make a consonant group's gesture only in part (a bilabial
+        #: approximant narrows the lips without closing them): the fraction of its degree
+        self.partial: dict[str, float] = {}
         for rule in self.rules:
+            degree = rule.get("degree")
+            if degree is not None and (isinstance(degree, bool) or not isinstance(
+                    degree, (int, float)) or not 0.0 < degree < 1.0
+                    or rule["group"] not in CONSONANT_GROUPS):
+                raise DatabaseError("a rule's degree is a fraction above 0 and below 1 of a "
+                                    f"consonant group's gesture, not {degree!r}", where)
             for symbol in rule["members"]:
                 self._assign(symbol, rule["group"], where)
+                if degree is not None:
+                    self.partial[symbol] = float(degree)
         missing = [s for s in self.phonemes.symbols if s not in self._group_of]
         if missing:
             raise DatabaseError(f"no viseme group or rule for phonemes {missing}", where)
@@ -57,6 +68,10 @@ class VisemeTable:
     def group_of(self, symbol: str) -> str:
         """C1..C6, V1..V3, Both, 'context', 'parts' or 'rest'."""
         return self._group_of[symbol]
+
+    def degree(self, symbol: str) -> float:
+        """The fraction of its group's gesture a phoneme makes (1 but for partial ones)."""
+        return self.partial.get(symbol, 1.0)
 
     def label(self, symbol: str) -> str:
         """A readable viseme name for exports: the group label or the rule name."""

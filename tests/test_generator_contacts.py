@@ -52,7 +52,9 @@ def _nearest_frame(t, fps):
 
 def _contacts(utterance):
     for i, phone in enumerate(utterance.phones):
-        if phone.symbol != PAUSE and TABLE.group_of(phone.symbol) in PARAMS.contact_groups:
+        # a partial gesture (the bilabial approximant B) is not a contact
+        if (phone.symbol != PAUSE and TABLE.group_of(phone.symbol) in PARAMS.contact_groups
+                and TABLE.degree(phone.symbol) == 1.0):
             yield i, phone, TABLE.group_of(phone.symbol)
 
 

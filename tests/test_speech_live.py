@@ -11,6 +11,7 @@ import threading
 
 import numpy as np
 import pytest
+from espeak_table_gap import restore, without_french_u
 
 from diviseme.errors import InputError, SpeechError, UnknownPhonemeError
 from diviseme.speech import espeak
@@ -158,11 +159,16 @@ def test_when_a_live_line_has_an_unknown_voice_then_the_english_voices_are_liste
     assert not espeak._RELOAD.locked()
 
 
-def test_when_a_live_line_meets_an_unknown_phoneme_then_speaks_error_comes_and_espeak_is_free():
+def test_when_a_live_line_meets_an_unknown_phoneme_then_speaks_error_comes_and_espeak_is_free(
+        monkeypatch):
+    without_french_u(monkeypatch)
     line = "Bonjour, je suis très heureux."
     with pytest.raises(UnknownPhonemeError) as whole_error:
         speak(line, voice="fr")
     with pytest.raises(UnknownPhonemeError) as live_error:
         list(LiveSpeech(line, voice="fr").pieces())
     assert str(live_error.value) == str(whole_error.value)
+    assert "unknown phoneme \"'u\"" in str(whole_error.value)
     assert not _engine_threads() and not espeak._RELOAD.locked()
+    restore(monkeypatch)
+    assert speak(line, voice="fr").utterance.phones  # with the whole table: every phone known

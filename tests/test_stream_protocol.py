@@ -185,9 +185,14 @@ def test_when_text_lines_are_piped_through_diviseme_stream_then_each_is_spoken_a
     assert [m["type"] for m in out].count("end") == 2
 
 
-def test_when_a_text_line_holds_a_phoneme_the_table_lacks_then_unknown_rest_makes_it_rest():
-    """French eSpeak NG gives /'u/, not in the SAMPA table: an error by default, as for
-    every input; a rest with the session's ``--unknown rest``, and the line is spoken."""
+def test_when_a_text_line_holds_a_phoneme_the_table_lacks_then_unknown_rest_makes_it_rest(
+        monkeypatch):
+    """French eSpeak NG gives /'u/, here missing from its table (espeak_table_gap.py): an
+    error by default, as for every input; a rest with the session's ``--unknown rest``,
+    and the line is spoken."""
+    from espeak_table_gap import without_french_u
+
+    without_french_u(monkeypatch)
     line = {"type": "text", "text": "Bonjour à tous, je suis très content.", "voice": "fr"}
     strict = Session(ShotSettings(source=Source(kind="text")))
     out = strict.handle(line)

@@ -111,8 +111,20 @@ def test_when_say_streams_text_with_nothing_to_speak_then_it_writes_nothing_and_
     assert "nothing to speak" in run.stderr and len(run.stderr.strip().splitlines()) == 1
 
 
+# French's table as a data file made for an older eSpeak NG might hold it: without /u/
+# (which the English table lacks too), so the mnemonic 'u reaches the stream unknown
+_WITHOUT_FRENCH_U = """
+import sys
+from diviseme import phone_features
+real = phone_features.table_phonemes
+phone_features.table_phonemes = lambda t: {k: v for k, v in real(t).items() if k != "u"}
+from diviseme.console.say import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_when_say_streams_a_line_with_an_unknown_phoneme_then_the_stream_stops_with_one_error():
-    run = subprocess.run([sys.executable, "-m", "diviseme", "say", "Bonjour, je suis là.",
+    run = subprocess.run([sys.executable, "-c", _WITHOUT_FRENCH_U, "Bonjour, je suis là.",
                           "--voice", "fr", "--stream"], capture_output=True, text=True,
                          timeout=60)
     assert run.returncode == 1 and "Traceback" not in run.stderr

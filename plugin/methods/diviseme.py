@@ -117,6 +117,7 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     n = len(phones)
     code = _codes(table, db)
     info = [code.symbols[p.symbol] for p in phones]
+    part = np.fromiter((code.partial.get(p.symbol, 1.0) for p in phones), np.float64, count=n)
     gcode = np.fromiter((g for g, _, _ in info), dtype=np.int64, count=n)
     first_v = np.fromiter((f for _, f, _ in info), dtype=np.int64, count=n)
     last_v = np.fromiter((v for _, _, v in info), dtype=np.int64, count=n)
@@ -183,7 +184,9 @@ def landmarks(utterance: Utterance, db: Database, table: VisemeTable,
     cv_au, cv_deg = code.trans_au[1][cg, np.maximum(cv_v, 0)], code.trans_degree[1][cg, np.maximum(cv_v, 0)]
     pair = has_vc & has_cv
     with_cv = has_cv | neutral
-    contact = cons & _contact_mask(params.contact_groups)[cg]
+    # a partial gesture (data/visemes.json 'degree') is never a held contact
+    contact = cons & _contact_mask(params.contact_groups)[cg] & (part == 1.0)
+    vc_deg, cv_deg = vc_deg * part, cv_deg * part
 
     plain = ~contact
     at_vc = np.where(pair, params.consonant_pair_at[0], params.consonant_single_at)
@@ -266,6 +269,7 @@ class _Codes:
                     e = db.transition(kind, cg, g)
                     self.trans_au[k, c, v], self.trans_degree[k, c, v] = au[e.action_unit], e.degree
         self.symbols = {}
+        self.partial = dict(table.partial)
         two = []
         for symbol in table.phonemes.symbols:
             group = table.group_of(symbol)

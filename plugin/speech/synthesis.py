@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..alphabets import to_sampa
 from ..errors import InputError, SpeechError
 from ..phonemes import PAUSE, default_phoneme_set
 from ..utterance import Phone, PhoneChecker, Utterance, build
@@ -56,7 +55,7 @@ def speak(text: str, voice: str = "en", rate: int | None = None, *, unknown: str
     result = espeak.synthesise(text, voice=voice, rate=rate)
     if len(result.samples) == 0:
         raise SpeechError("eSpeak NG produced no audio for this text", source or None)
-    maker = EventPhones()
+    maker = EventPhones(voice)
     phones = maker.feed(result.events, result.duration) + maker.finish(result.duration)
     if not any(p.symbol != PAUSE for p in phones):
         raise _nothing_to_speak(voice, text, source)
@@ -80,7 +79,7 @@ class LiveSpeech:
                  unknown: str = "error", source: str = ""):
         self.text = _checked(text, rate, source)
         self.voice, self.rate, self.unknown, self.source = voice, rate, unknown, source
-        self._maker = EventPhones()
+        self._maker = EventPhones(voice)
         self.words = self._maker.words  # the line's words so far (phones' ``word`` indexes it)
         self.mnemonics = self._maker.mnemonics
 
@@ -131,9 +130,12 @@ class EventPhones:
     """eSpeak NG's events as they come, made into Phones: a phone runs from its phoneme
     event to the next (a mnemonic of several phonemes splits its interval), so it is final
     once the next phoneme event has come and the audio reaches it; ``finish`` gives the
-    rest once the audio's length is known. Slivers are closed as they come (``_joined``)."""
+    rest once the audio's length is known. Slivers are closed as they come (``_joined``).
+    ``voice`` picks how mnemonics become SAMPA: English voices by alphabets/espeak.json,
+    the others by the features of their own phoneme table (phone_features.py)."""
 
-    def __init__(self):
+    def __init__(self, voice: str | None = None):
+        self._to_sampa = _mapper(voice)
         self.words: list[str] = []
         self.mnemonics: list[str] = []  # eSpeak's phoneme events in order, pauses included
         self._latest: espeak.Event | None = None  # the last word event so far
@@ -180,7 +182,7 @@ class EventPhones:
         self._n += 1
         n = self._n
         self.mnemonics.append(event.text)
-        parts = to_sampa(event.text, "espeak")
+        parts = self._to_sampa(event.text)
         if not parts:
             return  # a zero-length marker: its (tiny) time stays with the phone before
         words, word = self.words, None
@@ -205,6 +207,14 @@ class EventPhones:
             if p.end - p.start > 1e-9:
                 out.append(p)
                 self._last = p
+
+
+def _mapper(voice: str | None):
+    from ..phone_features import mnemonic_mapper
+
+    if voice is None:
+        return mnemonic_mapper(None)
+    return mnemonic_mapper(espeak.find_voice(voice, espeak.voices()).identifier)
 
 
 def _is_vowel(symbol: str) -> bool:
