@@ -9,6 +9,11 @@ does not match the transcript is refused rather than animated. The phones then g
 the same generator and writer as `diviseme generate`, with AUDIO referenced from the
 shot. --save-alignment writes a Praat TextGrid an editor can correct and feed back
 through `diviseme generate`.
+
+--language LANG aligns a take in any language eSpeak NG speaks (`diviseme say
+--list-voices`): eSpeak NG reads the transcript in LANG, its phoneme timing known, and
+dynamic time warping on MFCC frames carries each phone boundary of that reading onto the
+take. English (en, en-us, ...) keeps PocketSphinx.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ examples:
   diviseme sync take3.wav --transcript "He turned sharply." -o take3.usda
   diviseme sync take3.wav --transcript-file take3.txt --save-alignment take3.TextGrid -o take3.usda
   diviseme sync take3.wav --transcript-file take3.txt --head char.usda --mapping arkit -o take3.usda
+  diviseme sync prise3.wav --language de --transcript-file prise3.txt -o prise3.usda
 """
 
 
@@ -39,6 +45,10 @@ def build_parser():
                    help="also write the alignment as a Praat TextGrid (phones and words tiers)")
     p.add_argument("--min-confidence", type=float, default=None, metavar="C",
                    help="refuse alignments below this confidence, 0-1 (default: 0.35)")
+    p.add_argument("--language", default=None, metavar="LANG",
+                   help="the take's eSpeak NG language (fr, de, es, ...: diviseme say "
+                        "--list-voices); not English: aligned by DTW against eSpeak NG's "
+                        "reading of the transcript (default: English, PocketSphinx)")
     common.add_writer_options(p)
     common.add_generator_options(p)
     add_motion_options(p)
@@ -53,7 +63,7 @@ def _body(args) -> int:
         raise UsageError("-o SHOT (or --add-to SHOT) is required")
     transcript, _ = common.read_text_arg(args.transcript, args.transcript_file, "transcript")
     source = Source("audio", args.recording, transcript, unknown=args.unknown,
-                    min_confidence=args.min_confidence)
+                    min_confidence=args.min_confidence, language=args.language)
     settings = settings_from_args(args, source)
     started = time.perf_counter()
     made = make_shot(settings, Path(output), layer=args.layer, add_to=add_to,

@@ -50,6 +50,9 @@ class Source:
     audio_rate: str = "48000"  # sample rate of the spoken WAV, or "native" (text)
     bits: int = 24  # WAV bit depth (text)
     min_confidence: float | None = None  # alignment floor, 0-1 (audio)
+    #: the take's eSpeak NG language (audio): None or English, PocketSphinx; any other,
+    #: DTW against eSpeak NG's reading of the transcript (speech/dtw_alignment.py)
+    language: str | None = None
 
 
 @dataclass(frozen=True)

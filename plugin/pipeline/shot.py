@@ -65,6 +65,14 @@ def read_source(settings: ShotSettings, log: Log | None = None,
     from ..speech import alignment
     from ..speech.audio import read_audio
 
+    if s.language is not None and not _is_english(s.language):
+        from ..speech import dtw_alignment
+
+        audio = read_audio(s.path)
+        floor = dtw_alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
+        result = dtw_alignment.align(audio, s.text or "", s.language, unknown=s.unknown,
+                                     source=where or s.path, min_confidence=floor)
+        return Spoken(result.utterance, alignment=result, audio=audio)
     audio = read_audio(s.path)
     floor = alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
     # a take worth waiting for says so as decoding starts; a short one stays quiet, so a
@@ -79,6 +87,15 @@ def read_source(settings: ShotSettings, log: Log | None = None,
     for warning in result.warnings:
         log(f"warning: {warning}")
     return Spoken(result.utterance, alignment=result, audio=audio)
+
+
+def _is_english(language: str) -> bool:
+    """True for a language code eSpeak NG speaks with an English phoneme table (refusing,
+    with the list command named, one it does not have)."""
+    from ..phone_features import is_english, voice_table
+    from ..speech import espeak
+
+    return is_english(voice_table(espeak.find_voice(language, espeak.voices()).identifier))
 
 
 def living_head_options(head: LivingHead) -> dict | None:
