@@ -65,6 +65,20 @@ def read_source(settings: ShotSettings, log: Log | None = None,
     from ..speech import alignment
     from ..speech.take import read_take
 
+    if s.language is not None and not _is_english(s.language):
+        from ..errors import InputError
+        from ..speech import dtw_alignment
+        from ..speech.audio import read_audio
+
+        if s.text is None:
+            raise InputError(f"--language {s.language} aligns a transcript: give --transcript "
+                             "or --transcript-file (phones are recognised without one in "
+                             "English only)", where or s.path)
+        audio = read_audio(s.path)
+        floor = dtw_alignment.MIN_CONFIDENCE if s.min_confidence is None else s.min_confidence
+        result = dtw_alignment.align(audio, s.text or "", s.language, unknown=s.unknown,
+                                     source=where or s.path, min_confidence=floor)
+        return Spoken(result.utterance, alignment=result, audio=audio)
     if s.text is None:  # no transcript: the phones are recognised from the audio
         from ..speech.audio import read_audio
         from ..speech.recognition import recognise
@@ -92,6 +106,15 @@ def read_source(settings: ShotSettings, log: Log | None = None,
     audio = audio.light()  # the PCM and levels were the alignment's; the shot needs the length
     alignment.release()  # the decoder's tables go back before the shot is written
     return Spoken(result.utterance, alignment=result, audio=audio)
+
+
+def _is_english(language: str) -> bool:
+    """True for a language code eSpeak NG speaks with an English phoneme table (refusing,
+    with the list command named, one it does not have)."""
+    from ..phone_features import is_english, voice_table
+    from ..speech import espeak
+
+    return is_english(voice_table(espeak.find_voice(language, espeak.voices()).identifier))
 
 
 def living_head_options(head: LivingHead) -> dict | None:
