@@ -9,10 +9,13 @@ matrix blend for the joints. ``tests/test_usd_skinning.py`` holds it equal to
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
-from scipy import sparse
+
+if TYPE_CHECKING:
+    from scipy import sparse
 
 from ..errors import StageError
 
@@ -83,6 +86,8 @@ def _read_shapes(mesh_prim: Usd.Prim, binding: UsdSkel.BindingAPI, n_points: int
             f"{len(targets)} targets; they must pair up one to one",
             str(mesh_prim.GetPath()),
         )
+    from scipy import sparse  # here, not at import: framing a shot poses no shapes
+
     rows, cols, vals, breaks = [], [], [], []
 
     def add_column(indices: np.ndarray, offsets: np.ndarray) -> int:
@@ -180,8 +185,10 @@ class MeshDeformer:
 class SkelPoser:
     """Poses every mesh of a stage at a time code: UsdSkel blendshapes + LBS in numpy."""
 
-    def __init__(self, stage: Usd.Stage):
+    def __init__(self, stage: Usd.Stage, shapes: bool = True):
+        """``shapes=False`` reads no blendshapes: every mesh posed with its shapes at zero."""
         self.stage = stage
+        self._with_shapes = shapes
         self.deformers: dict[str, MeshDeformer] = {}
         self._skel_of: dict[str, Usd.Prim] = {}
         cache = UsdSkel.Cache()
@@ -207,7 +214,8 @@ class SkelPoser:
                 mesh = UsdGeom.Mesh(prim)
                 n = len(mesh.GetPointsAttr().Get() or [])
                 d = MeshDeformer(str(prim.GetPath()), mesh, skel_query=skel_query)
-                d.shapes = _read_shapes(prim, UsdSkel.BindingAPI(prim), n)
+                if self._with_shapes:
+                    d.shapes = _read_shapes(prim, UsdSkel.BindingAPI(prim), n)
                 if d.shapes is not None:
                     d.anim_index = np.array([anim_shapes.index(s) if s in anim_shapes else -1
                                              for s in d.shapes.names], dtype=np.int64)

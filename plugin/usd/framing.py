@@ -45,7 +45,7 @@ def posed_points(stage: Usd.Stage, root: Usd.Prim,
 
     time = Usd.TimeCode.EarliestTime() if time is None else time
     try:
-        poser = SkelPoser(stage)
+        poser = SkelPoser(stage, shapes=False)  # at rest: the shapes add nothing
     except StageError:
         poser = None  # the gate names what is wrong; frame the authored points meanwhile
     cache = UsdGeom.XformCache(time)
