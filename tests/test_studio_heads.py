@@ -59,11 +59,13 @@ class _Studio:
     def calibrated(self, name: str):
         if name not in self._calibrated:
             out = self.root / "mappings" / f"{name}.json"
+            # no --mapping: calibrate takes the one head check chooses
             code, stdout, stderr = _run(["head", "calibrate", str(self.layer(name)[0]),
-                                         "--mapping", MAPPING.get(name, "arkit"), "-o",
-                                         str(out), "--json", "-q"])
+                                         "-o", str(out), "--json", "-q"])
             assert code == 0, stderr
-            self._calibrated[name] = (out, json.loads(stdout))
+            summary = json.loads(stdout)
+            assert summary["mapping"] == MAPPING.get(name, "arkit")
+            self._calibrated[name] = (out, summary)
         return self._calibrated[name]
 
 
@@ -324,3 +326,17 @@ def test_when_the_fit_bounds_are_read_then_they_cover_every_judged_quantity():
     assert set(bounds) == set(QUANTITIES)
     assert all(low < high for low, high in bounds.values())
     assert bounds["width_ratio"][0] > 0.02  # the absurd rounding of the report is out
+
+
+def test_when_a_head_binds_by_its_own_au_names_then_calibrate_asks_for_a_mapping(tmp_path):
+    from usd_test_heads import au_head
+
+    head = au_head(tmp_path / "own-names.usda")
+    out = tmp_path / "calibrated.json"
+    code, stdout, stderr = _run(["head", "calibrate", str(head), "-o", str(out)])
+    assert code == 1
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in stderr
+    assert "own-names.usda" in lines[0]
+    assert "binds its AUs by their own names" in lines[0] and "give --mapping" in lines[0]
+    assert not out.exists()

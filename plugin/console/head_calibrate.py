@@ -76,6 +76,8 @@ def _body(args) -> int:
     stage = open_stage(args.head)
     refuse_dense(stage, NAME)  # it poses every point of the head for every shape
     refuse_unusable(stage, args.head)  # a head whose arrays cannot be posed: one line, no trace
+    if args.mapping is None:
+        args.mapping = _chosen_name(args, stage, db)
     mapping = load_mapping(args.mapping, db.au_names)
     raw = load_json(_find(args.mapping), SCHEMA)
     binding, shape_map = bind_head(args.head, db.au_names, mapping=mapping, stage=stage)
@@ -117,11 +119,26 @@ def _body(args) -> int:
     return 0
 
 
+def _chosen_name(args, stage, db) -> str:
+    """The bundled mapping head check chooses for this head; a head that binds by its own AU
+    names has no mapping file to calibrate."""
+    from ..errors import StageError
+    from .head_landmarks import chosen_mapping
+
+    choice = chosen_mapping(args, stage, db, NAME)
+    if choice is None or choice.mapping is None:
+        why = "binds its AUs by their own names" if choice is not None else "binds no AUs"
+        raise StageError(f"the head {why}, so there is no bundled mapping to calibrate; "
+                         "give --mapping (a JSON file or arkit, oculus, vowels)", args.head)
+    return choice.name
+
+
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__)
     p.add_argument("head", metavar="HEAD", help="the head (with landmarks) to calibrate on")
-    p.add_argument("--mapping", required=True, metavar="M",
-                   help="the mapping to calibrate: a JSON file or a bundled name (arkit)")
+    p.add_argument("--mapping", metavar="M",
+                   help="the mapping to calibrate: a JSON file or a bundled name (arkit, oculus, "
+                   "vowels); default: the one head check chooses")
     p.add_argument("-o", "--output", required=True, metavar="MAPPING.json",
                    help="the calibrated mapping to write")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")

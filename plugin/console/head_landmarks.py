@@ -109,8 +109,9 @@ def _rest_points(stage, mesh: str):
     return pose_points(stage, stage.GetPrimAtPath(mesh), [{}])[0]
 
 
-def _chosen(args, stage, db):
-    """The mapping head check would choose (None: the head's own names), said in one line."""
+def chosen_mapping(args, stage, db, command: str = NAME):
+    """The choice head check would make (None when the head does not bind at all), said in
+    one line when it is a bundled mapping rather than the head's own AU names."""
     from ..usd.binding import mappable_names, used_action_units
     from ..usd.mapping_names import choose_mapping
     from ..usd.validate.head import head_context
@@ -120,8 +121,14 @@ def _chosen(args, stage, db):
         return None
     choice = choose_mapping(binding, mappable_names(db.au_names), used_action_units(db))
     if choice.mapping is not None:
-        info(args, f"diviseme {NAME}: mapping {choice.name}: {choice.reason}")
-    return choice.mapping
+        info(args, f"diviseme {command}: mapping {choice.name}: {choice.reason}")
+    return choice
+
+
+def _chosen(args, stage, db):
+    """The mapping head check would choose (None: the head's own names)."""
+    choice = chosen_mapping(args, stage, db)
+    return None if choice is None else choice.mapping
 
 
 def main(argv: list[str] | None = None) -> int:
