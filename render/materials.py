@@ -176,19 +176,11 @@ def _read_channel(path: str, output: str, tex: UsdShade.Shader, time: Usd.TimeCo
     """One channel of a texture as a one-channel mi.Bitmap, raw (opacity is not colour);
     the alpha of an image without one is 1, as UsdUVTexture says."""
     import mitsuba as mi
-    import OpenImageIO as oiio
 
-    from diviseme.input_files import special_kind
-
-    if special_kind(path) is not None:
+    read = _read_pixels(path)
+    if read is None:
         return None
-    buf = oiio.ImageBuf(path)
-    if buf.has_error or buf.spec().nchannels == 0:
-        return None
-    pixels = buf.get_pixels(oiio.FLOAT)
-    if pixels is None or buf.has_error:
-        return None
-    pixels = np.asarray(pixels, dtype=np.float32)
+    pixels = np.asarray(read[1], dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     channel = _CHANNELS.get(output, 3)
@@ -227,14 +219,14 @@ def _cached_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCo
     return mi.Bitmap(pixels)
 
 
-def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode):
-    """A texture as linear float pixels (H, W, 3) (sRGB decoded by OCIO), or None if
-    unreadable."""
+def _read_pixels(path: str):
+    """A texture file's ImageBuf and its float pixels, or None if it cannot be read (a FIFO
+    or device is not opened: it would block the reader)."""
     import OpenImageIO as oiio
 
     from diviseme.input_files import special_kind
 
-    if special_kind(path) is not None:  # a FIFO or device would block the reader
+    if special_kind(path) is not None:
         return None
     buf = oiio.ImageBuf(path)
     if buf.has_error or buf.spec().nchannels == 0:
@@ -242,6 +234,18 @@ def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode
     pixels = buf.get_pixels(oiio.FLOAT)
     if pixels is None or buf.has_error:
         return None
+    return buf, pixels
+
+
+def _read_linear(path: str, space: str, tex: UsdShade.Shader, time: Usd.TimeCode):
+    """A texture as linear float pixels (H, W, 3) (sRGB decoded by OCIO), or None if
+    unreadable."""
+    import OpenImageIO as oiio
+
+    read = _read_pixels(path)
+    if read is None:
+        return None
+    buf, pixels = read
     is_8bit = buf.spec().format == oiio.UINT8
     if space == "sRGB" or (space == "auto" and is_8bit):
         floats = oiio.ImageBuf(oiio.ImageSpec(buf.spec().width, buf.spec().height,
