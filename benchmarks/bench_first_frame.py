@@ -88,7 +88,7 @@ def head_copy(shot: Path, folder: Path) -> tuple[str, str, Path]:
     textures = Path(head.realPath).parent / "textures"
     if textures.is_dir():
         shutil.copytree(textures, folder / "textures")
-    for name in ("shot.anim.usda", "input.json"):
+    for name in ("shot.anim.usda", "shot.anim.usdc", "input.json"):
         if (shot.parent / name).exists():
             shutil.copy(shot.parent / name, folder / name)
     text = shot.read_text(encoding="utf-8")
