@@ -91,7 +91,7 @@ def _body(args) -> int:
     from ..errors import UsageError
     from ..pipeline import Source
     from ..stream.admission import Admission, default_max_clients, is_loopback
-    from ..stream.server import StreamServer, serve_forever, serve_workers
+    from ..stream.server import StreamServer, serve_workers
 
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port {args.port}: use 0 to 65535")
@@ -132,12 +132,29 @@ def _body(args) -> int:
 
     try:
         if workers == 1:
-            serve_forever(make(args.port), ready)
+            _serve_here(make(args.port), ready)
         else:
             serve_workers(make, args.host, args.port, workers, ready)
     except OSError as exc:
         raise UsageError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     return 0
+
+
+def _serve_here(server, ready) -> None:
+    """Serve in this process until a signal. The signal only asks the loop to stop: raised
+    where the main thread is, it could land inside one of the loop's tasks (a connection
+    closing), which would keep it as that task's result and serve on."""
+    from .. import interrupts
+    from ..stream.server import serve_forever
+
+    def listening(port: int) -> None:
+        ready(port)
+        if interrupts.requested() is not None:  # it came before the loop could be stopped
+            server.stop()
+
+    with interrupts.deferred(), interrupts.on_request(server.stop):
+        serve_forever(server, listening)
+    interrupts.check()
 
 
 def main(argv: list[str] | None = None) -> int:
