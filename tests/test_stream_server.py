@@ -91,7 +91,7 @@ def test_when_clients_send_bad_input_or_leave_then_the_others_are_still_served(s
         errors = [m for m in _until(bad, "error")]
         assert errors[-1]["field"] == "phones[1].phone"
         bad.send(b"\x00\x01")
-        assert "binary" in json.loads(bad.recv(timeout=30))["message"]
+        assert "before listen" in json.loads(bad.recv(timeout=30))["message"]
         bad.send(json.dumps({"type": "phonemes", "phones": [{"phone": "A:", "start": 0.3,
                                                               "end": 0.5}]}))
         bad.close()  # mid-utterance

@@ -45,6 +45,10 @@ def _decode(pcm: bytes) -> list[tuple[str, float, float]]:
     except ImportError:
         raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
     p = parameters()
+    if p.get("decoding", "whole") == "blocks":  # as a live stream decodes it
+        from .live_recognition import decode_in_blocks
+
+        return decode_in_blocks(pcm)
     model = pocketsphinx.get_model_path()
     d = pocketsphinx.Decoder(
         hmm=os.path.join(model, "en-us", "en-us"),

@@ -19,7 +19,7 @@ from .message_checks import BadValue, field_name, first_problem, loads, quote, u
 
 SCHEMA = "diviseme.StreamProtocol"
 PROTOCOL = f"{SCHEMA}.1"
-CLIENT_TYPES = ("text", "phonemes", "end", "reset")
+CLIENT_TYPES = ("text", "phonemes", "listen", "pcm", "end", "reset")
 #: phones that may wait for their frames (a memory bound: behind its last frame a stream
 #: holds at most lipsync.KEEP_BEHIND phones, however long the utterance)
 MAX_PENDING_PHONES = 512
@@ -27,6 +27,8 @@ MAX_PENDING_PHONES = 512
 MAX_MESSAGE = 1 << 20
 #: seconds of audio in one audio message
 AUDIO_CHUNK_S = 0.1
+#: the sample rate of live audio (listen messages)
+RATE = 16000
 
 __all__ = ["MAX_MESSAGE", "PROTOCOL", "ProtocolError", "Session", "check_client", "schema"]
 
@@ -189,11 +191,12 @@ class Session:
         self.max_ahead_s, self.clock = max_ahead_s, clock
         self._t0 = None
         self._sent = 0
+        self.listening = None  # audio_in.AudioIn while an utterance of live audio is open
 
     @property
     def open(self) -> bool:
-        """True while an utterance has phones and has not ended."""
-        return bool(self.stream.phones) and not self.stream.ended
+        """True while an utterance has phones or audio and has not ended."""
+        return self.listening is not None or bool(self.stream.phones) and not self.stream.ended
 
     def ready(self) -> dict:
         s = self.stream
@@ -237,9 +240,15 @@ class Session:
         kind = message["type"]
         try:
             if kind == "phonemes":
+                if self.listening is not None:
+                    return [_listening_error("phonemes")]
                 return self._phonemes(message["phones"])
+            if kind == "listen":
+                return self._listen(message)
+            if kind == "pcm":
+                return self._pcm_text(message["data"])
             if kind == "end":
-                return self._end()
+                return self._end_listening() if self.listening is not None else self._end()
             self._restart()
             return [self.ready()]
         except DivisemeError as exc:
@@ -262,6 +271,80 @@ class Session:
         self.stream = self._make()
         self._t0 = None
         self._sent = 0
+        self.listening = None
+
+    # -- live audio -------------------------------------------------------------------
+
+    def _listen(self, message: dict) -> list[dict]:
+        from .audio_in import RATES, AudioIn
+
+        if self.open:
+            return [{"type": "error", "field": "type", "message": "listen while an utterance "
+                     "is open: send end or reset first"}]
+        rate = message["rate"]
+        if rate not in RATES:
+            accepted = " or ".join(f"{r} Hz" for r in RATES)
+            return [{"type": "error", "field": "rate", "message":
+                     f"{rate} Hz is not taken: live audio comes at {accepted} (16-bit mono "
+                     "little-endian PCM); resample it before sending"}]
+        self.listening = AudioIn()
+        self._t0 = self.clock()
+        return []
+
+    def pcm(self, data: bytes) -> list[dict]:
+        """The answer to a chunk of live audio (a WebSocket binary message): the frames it
+        made final, or one error; never raises."""
+        try:
+            return self._pcm(data)
+        except DivisemeError as exc:
+            self._restart()
+            return [error_message(exc), self.ready()]
+        except Exception as exc:  # a defect: the client gets an error and a fresh utterance
+            self._restart()
+            return [_failure(exc), self.ready()]
+
+    def _pcm_text(self, data: str) -> list[dict]:
+        import binascii
+
+        try:
+            raw = base64.b64decode(data, validate=True)
+        except (binascii.Error, ValueError):
+            return [{"type": "error", "field": "data",
+                     "message": "not valid base64: give the PCM bytes base64-encoded"}]
+        return self._pcm(raw)
+
+    def _pcm(self, data: bytes) -> list[dict]:
+        live = self.listening
+        if live is None:
+            return [{"type": "error", "field": None, "message":
+                     "audio before listen: send {\"type\": \"listen\", \"rate\": 16000} "
+                     "first, then 16-bit PCM"}]
+        if len(data) % 2:
+            return [{"type": "error", "field": None, "message":
+                     f"{len(data)} bytes is not a whole number of 16-bit samples (an even "
+                     "number of bytes): the chunk is dropped"}]
+        if self.max_ahead_s is not None:
+            end = (live.samples + len(data) // 2) / RATE
+            elapsed = self.clock() - self._t0
+            if end > elapsed + self.max_ahead_s:
+                return [{"type": "error", "field": None, "message":
+                         f"the audio would reach {end:.2f} s, {end - elapsed:.2f} s ahead of "
+                         f"real time (at most {self.max_ahead_s:g} s ahead): send it as it is "
+                         "heard; the chunk is dropped"}]
+        phones = live.feed(data)
+        return self._phonemes(phones) if phones else []
+
+    def _end_listening(self) -> list[dict]:
+        phones = self.listening.finish()
+        out = self._phonemes(phones) if phones else []
+        if out and out[-1]["type"] == "ready":  # the utterance was dropped (too many phones)
+            return out
+        self.listening = None
+        if not self.stream.phones:
+            self._restart()
+            return out + [{"type": "error", "field": "type", "message": "end without audio: "
+                           "nothing to end"}, self.ready()]
+        return out + self._end()
 
     def _frames(self, frames) -> list[dict]:
         self._sent += len(frames)
@@ -338,6 +421,9 @@ class Session:
 
     def _text(self, message: dict):
         """Speak a line: its audio in chunks, each followed by the frames it made final."""
+        if self.listening is not None:
+            yield _listening_error("text")
+            return
         if self.open:
             yield {"type": "error", "field": "type",
                    "message": "text while an utterance of phonemes is open: send end or reset "
@@ -404,6 +490,11 @@ class Session:
         if j > k:
             yield from self._frames(self.stream.push_utterance_phones(phones[k:j], words))
         return j
+
+
+def _listening_error(kind: str) -> dict:
+    return {"type": "error", "field": "type", "message": f"{kind} while live audio is open: "
+            "send end or reset first"}
 
 
 def _text_field(exc: DivisemeError) -> str:

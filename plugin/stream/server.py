@@ -141,10 +141,8 @@ class StreamServer:
         try:
             await ws.send(_dumps(session.ready()))
             async for raw in ws:
-                if isinstance(raw, bytes):
-                    answers = [{"type": "error", "field": None,
-                                "message": "binary messages are not part of the protocol: send "
-                                           "JSON text messages"}]
+                if isinstance(raw, bytes):  # a chunk of live audio (after listen)
+                    answers = session.pcm(raw)
                 elif '"text"' in raw or "\\u" in raw:  # may speak a line ("te\u0078t" too)
                     await self._relay(ws, session, raw)
                     continue

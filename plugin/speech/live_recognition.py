@@ -1,0 +1,121 @@
+"""PocketSphinx's phone loop fed as the audio comes: a phone is final once the decoder has heard a fixed lookahead beyond it.
+
+The decoder is recognition.py's (the same acoustic model, phone bigram and weight, from
+data/recognition.json), fed in fixed blocks of ``BLOCK_S`` whatever the chunks the audio
+arrives in, so the phones depend only on the samples. After each block the decoder's best
+path so far (its partial hypothesis, with segments) is read; the segments that end at least
+``live_lookahead_s`` before the audio decoded so far are taken as final, in order, and never
+change afterwards. Decoding a whole take the same way (``decode_in_blocks``) gives the very
+segments a stream of it gives.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ..datafiles import data_path
+from ..errors import SpeechError
+from .alignment import DECODER_RATE, FRAME
+
+#: the decoder is fed this much audio at a time (a multiple of its 10 ms frame)
+BLOCK_S = 0.02
+_BLOCK_BYTES = int(round(BLOCK_S * DECODER_RATE)) * 2
+_FRAME_SAMPLES = int(round(FRAME * DECODER_RATE))
+
+__all__ = ["BLOCK_S", "LiveDecoder", "decode_in_blocks", "lookahead_s"]
+
+
+def lookahead_s() -> float:
+    """Seconds of audio the decoder must have heard beyond a segment before it is final."""
+    from .recognition import parameters
+
+    return float(parameters()["live_lookahead_s"])
+
+
+def _decoder():
+    try:
+        import pocketsphinx
+    except ImportError:
+        raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
+    from .recognition import parameters
+
+    p = parameters()
+    model = pocketsphinx.get_model_path()
+    return pocketsphinx.Decoder(
+        hmm=os.path.join(model, "en-us", "en-us"),
+        allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
+        samprate=DECODER_RATE, loglevel="FATAL")
+
+
+class LiveDecoder:
+    """One utterance of 16 kHz 16-bit mono PCM, decoded as it comes.
+
+    ``feed(pcm)`` returns the (decoder label, start, end) segments that became final;
+    ``finish()`` the rest, once the utterance has ended. Segments are gap-free from 0.
+    """
+
+    def __init__(self):
+        self._d = _decoder()
+        self._d.start_utt()
+        self._held = bytearray()
+        self._lookahead = int(round(lookahead_s() / FRAME))
+        self._samples = 0       # samples given to the decoder
+        self._final_end = 0     # the end (in decoder frames) of the last final segment
+        self.finished = False
+
+    @property
+    def heard_s(self) -> float:
+        """Seconds of audio given to the decoder."""
+        return self._samples / DECODER_RATE
+
+    def feed(self, pcm: bytes) -> list[tuple[str, float, float]]:
+        self._held += pcm
+        out: list[tuple[str, float, float]] = []
+        whole = len(self._held) - len(self._held) % _BLOCK_BYTES
+        for at in range(0, whole, _BLOCK_BYTES):
+            self._d.process_raw(bytes(self._held[at:at + _BLOCK_BYTES]), full_utt=False)
+            self._samples += _BLOCK_BYTES // 2
+            out += self._take(self._samples // _FRAME_SAMPLES - self._lookahead)
+        del self._held[:whole]
+        return out
+
+    def finish(self) -> list[tuple[str, float, float]]:
+        """End the utterance: the rest of its segments (the decoder's final path past the
+        last final segment)."""
+        if self.finished:
+            return []
+        if self._held:
+            self._d.process_raw(bytes(self._held), full_utt=False)
+            self._samples += len(self._held) // 2
+            self._held.clear()
+        self._d.end_utt()
+        self.finished = True
+        return self._take(None)
+
+    def _take(self, limit: int | None) -> list[tuple[str, float, float]]:
+        """Segments of the current best path that end by ``limit`` frames (None: all),
+        after the last final one; the first is cut to start where that one ended."""
+        if limit is not None and limit <= self._final_end:
+            return []
+        if limit is not None:
+            self._d.hyp()  # the partial hypothesis: seg() then walks its path
+        out = []
+        for s in self._d.seg() or ():
+            end = s.end_frame + 1
+            if end <= self._final_end:
+                continue
+            if limit is not None and end > limit:
+                break
+            start = max(s.start_frame, self._final_end)
+            if start > self._final_end:  # a gap on the path: silence
+                out.append(("SIL", self._final_end * FRAME, start * FRAME))
+            out.append((s.word, start * FRAME, end * FRAME))
+            self._final_end = end
+        return out
+
+
+def decode_in_blocks(pcm: bytes) -> list[tuple[str, float, float]]:
+    """The segments a stream of ``pcm`` gives, decoded at once (recognition.json
+    ``decoding: blocks``)."""
+    live = LiveDecoder()
+    return live.feed(pcm) + live.finish()
