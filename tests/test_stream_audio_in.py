@@ -1,0 +1,182 @@
+"""Live audio in: 16 kHz PCM over the stream protocol, recognised as it comes, gives the frames
+of offline audio-only sync decoding the same take in blocks; malformed audio gets one error
+and the session goes on."""
+
+from __future__ import annotations
+
+import base64
+import json
+import time
+from fractions import Fraction
+
+import pytest
+from websockets.sync.client import connect
+
+from diviseme.pipeline.settings import LivingHead, ShotSettings, Source
+from diviseme.pipeline.shot import make_tracks
+from diviseme.speech import recognition
+from diviseme.speech.audio import read_audio
+from diviseme.stream import offline_frames
+from diviseme.stream.audio_in import AudioIn
+from diviseme.stream.protocol import Session
+from diviseme.stream.server import StreamServer
+
+SETTINGS = ShotSettings(source=Source(kind="text"), fps=Fraction(30),
+                        living_head=LivingHead(seed=3))
+CHUNK = 640  # 20 ms of 16 kHz 16-bit PCM
+
+
+@pytest.fixture()
+def blocks():
+    """Offline audio-only sync decoding as a stream does (recognition.json decoding: blocks)."""
+    p = recognition.parameters()
+    before = p["decoding"]
+    p["decoding"] = "blocks"
+    yield
+    p["decoding"] = before
+
+
+def _pcm(shared_data, name: str) -> tuple[object, bytes]:
+    audio = read_audio(shared_data / "audio" / name)
+    return audio, audio.mono().resampled(16000).int16()
+
+
+def _streamed_phones(pcm: bytes) -> list[tuple]:
+    live = AudioIn()
+    out = []
+    for i in range(0, len(pcm), CHUNK):
+        out += live.feed(pcm[i:i + CHUNK])
+    out += live.finish()
+    return [(m["phone"], m["start"], m["end"], m.get("stress")) for m in out]
+
+
+def _offline_phones(audio) -> list[tuple]:
+    return [(p.symbol, p.start, p.end, p.stress) for p in recognition.recognise(audio).utterance.phones]
+
+
+def test_when_arctic_is_streamed_in_20_ms_chunks_then_its_phones_are_offline_sync_s(shared_data, blocks):
+    audio, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    streamed = _streamed_phones(pcm)
+    offline = _offline_phones(audio)
+    assert len(streamed) == 36
+    assert [(s, pytest.approx(a, abs=1e-9), pytest.approx(b, abs=1e-9), t)
+            for s, a, b, t in offline] == streamed
+    # the phones do not depend on the chunks the audio came in
+    assert _streamed_phones_in(pcm, 2 * 1601) == streamed
+
+
+def _streamed_phones_in(pcm: bytes, size: int) -> list[tuple]:
+    live = AudioIn()
+    out = []
+    for i in range(0, len(pcm), size):
+        out += live.feed(pcm[i:i + size])
+    out += live.finish()
+    return [(m["phone"], m["start"], m["end"], m.get("stress")) for m in out]
+
+
+def test_when_harvard_is_streamed_then_its_phones_match_offline_but_a_closure_edge(shared_data, blocks):
+    """The one difference over 53.6 s: a stop's closure start, whose silence threshold a stream
+    takes from the speech heard so far (offline: the whole take), 10 ms off."""
+    audio, pcm = _pcm(shared_data, "harvard-sentences-list30.16k.wav")
+    streamed = _streamed_phones(pcm)
+    offline = _offline_phones(audio)
+    assert len(streamed) == len(offline) == 319
+    assert [s[0] for s in streamed] == [o[0] for o in offline]
+    moved = [(s, o) for s, o in zip(streamed, offline)
+             if abs(s[1] - o[1]) > 1e-9 or abs(s[2] - o[2]) > 1e-9]
+    assert len(moved) == 2  # the phone before the stop ends where the stop starts
+    assert all(abs(s[1] - o[1]) <= 0.0100001 and abs(s[2] - o[2]) <= 0.0100001 for s, o in moved)
+
+
+@pytest.fixture(scope="module")
+def server():
+    srv = StreamServer(SETTINGS, "127.0.0.1", 0)  # --max-ahead 5: audio is sent in real time
+    port = srv.start()
+    yield f"ws://127.0.0.1:{port}"
+    srv.stop()
+
+
+def _until(ws, kind: str) -> list[dict]:
+    out = []
+    while True:
+        m = json.loads(ws.recv(timeout=30))
+        out.append(m)
+        if m["type"] == kind:
+            return out
+
+
+def test_when_arctic_is_streamed_over_a_websocket_in_real_time_then_the_weights_are_offline_sync_s(
+        shared_data, server, blocks):
+    audio, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    got = []
+    with connect(server) as ws:
+        assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+        ws.send(json.dumps({"type": "listen", "rate": 16000, "encoding": "pcm_s16le"}))
+        t0 = time.monotonic()
+        for k, i in enumerate(range(0, len(pcm), CHUNK)):
+            time.sleep(max(t0 + k * 0.02 - time.monotonic(), 0.0))
+            ws.send(pcm[i:i + CHUNK])
+        ws.send('{"type": "end"}')
+        got = _until(ws, "end")
+        assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+    frames = [m for m in got if m["type"] == "frame"]
+    assert [m["type"] for m in got if m["type"] != "frame"] == ["end"]
+    expected = [f.to_message() for f in offline_frames(
+        make_tracks(SETTINGS, recognition.recognise(audio).utterance))]
+    assert len(frames) == 94  # 3.095 s at 30 fps
+    assert frames == expected
+
+
+def test_when_a_client_sends_malformed_audio_then_it_gets_one_error_and_the_session_goes_on(
+        shared_data, server):
+    _, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    with connect(server) as ws:
+        ws.recv(timeout=30)
+        ws.send(pcm[:CHUNK])  # before listen
+        error = json.loads(ws.recv(timeout=30))
+        assert error["type"] == "error" and "before listen" in error["message"]
+        ws.send(json.dumps({"type": "listen", "rate": 44100}))
+        error = json.loads(ws.recv(timeout=30))
+        assert error == {"type": "error", "field": "rate", "message":
+                         "44100 Hz is not taken: live audio comes at 16000 Hz (16-bit mono "
+                         "little-endian PCM); resample it before sending"}
+        ws.send(json.dumps({"type": "listen", "rate": 16000}))
+        ws.send(pcm[:CHUNK + 1])  # an odd byte count
+        error = json.loads(ws.recv(timeout=30))
+        assert error["type"] == "error" and error["message"].startswith("641 bytes is not a whole")
+        ws.send(json.dumps({"type": "phonemes", "phones": [{"phone": "m", "start": 0, "end": 1}]}))
+        error = json.loads(ws.recv(timeout=30))
+        assert error["field"] == "type" and "live audio is open" in error["message"]
+        ws.send(pcm[:16000])  # half a second of it, then the end
+        ws.send('{"type": "end"}')
+        got = _until(ws, "end")
+        assert [m["type"] for m in got if m["type"] != "frame"] == ["end"]
+        assert got[-1]["frames"] == 16  # 0 to 0.5 s at 30 fps
+        assert all(0.0 <= w <= 1.0 for m in got[:-1] for w in m["weights"].values())
+
+
+def test_when_audio_runs_ahead_of_the_clock_then_the_chunk_is_refused():
+    now = [0.0]
+    session = Session(SETTINGS, max_ahead_s=1.0, clock=lambda: now[0])
+    assert session.handle({"type": "listen", "rate": 16000}) == []
+    silence = bytes(2 * 16000)  # one second
+    assert session.pcm(silence) == []  # 1 s ahead: within the limit (silence: no phone yet)
+    refused = session.pcm(silence)
+    assert refused[0]["type"] == "error"
+    assert refused[0]["message"].startswith("the audio would reach 2.00 s, 2.00 s ahead of real time")
+    assert len(refused) == 1
+    now[0] = 1.5
+    assert session.pcm(silence) == []  # 2 s at 1.5 s: taken
+
+
+def test_when_pcm_comes_as_base64_lines_then_bad_base64_is_named(shared_data):
+    _, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    session = Session(SETTINGS)
+    session.handle({"type": "listen", "rate": 16000})
+    assert session.handle({"type": "pcm", "data": "@@@"}) == [
+        {"type": "error", "field": "data", "message": "not valid base64: give the PCM bytes "
+                                                      "base64-encoded"}]
+    first = session.handle({"type": "pcm", "data": base64.b64encode(pcm[:32000]).decode()})
+    out = first + session.handle({"type": "end"})
+    assert [m["type"] for m in out if m["type"] != "frame"] == ["end", "ready"]
+    assert out[-2]["frames"] == 31  # 0 to 1 s at 30 fps
