@@ -23,6 +23,8 @@ examples:
       | diviseme stream --no-motion
   diviseme stream --method cohen-massaro --fps 30 < messages.jsonl > frames.jsonl
   echo '{"type":"text","text":"Hello, world."}' | diviseme stream --frames-only
+  diviseme stream --microphone --no-motion      # frames of what the default input hears
+  diviseme stream --list-devices
 """
 
 
@@ -34,6 +36,14 @@ def build_parser():
                    help="leave out the audio messages of text lines (frames only)")
     p.add_argument("--schema", action="store_true",
                    help="print the protocol's JSON Schema and exit")
+    p.add_argument("--microphone", action="store_true",
+                   help="recognise the phones of what an input device hears (16 kHz, "
+                        "sounddevice) instead of reading stdin; Ctrl-C ends the utterance")
+    p.add_argument("--device", metavar="NAME|INDEX",
+                   help="the input device for --microphone (default: the system's default "
+                        "input); --list-devices lists them")
+    p.add_argument("--list-devices", action="store_true",
+                   help="list the input devices and exit")
     return p
 
 
@@ -44,6 +54,23 @@ def _body(args) -> int:
     if args.schema:
         common.write_stdout(json.dumps(schema(), indent=2) + "\n")
         return 0
+    if args.list_devices:
+        from ..stream.microphone import input_devices
+
+        devices = input_devices()
+        common.write_stdout("".join(f"{i}\t{name}\n" for i, name in devices))
+        if not devices:
+            common.info(args, "no input device: PortAudio finds none on this machine")
+        return 0
+    device = None
+    if args.microphone:
+        from ..stream.microphone import pick_device
+
+        device = pick_device(args.device)  # refused, naming the devices, before any output
+    elif args.device is not None:
+        from ..errors import UsageError
+
+        raise UsageError("--device is for --microphone")
     settings = settings_from_args(args, Source("text", None, "", unknown=args.unknown))
     session = Session(settings)
     out = sys.stdout
@@ -58,6 +85,9 @@ def _body(args) -> int:
         out.flush()
 
     send([session.ready()])
+    if device is not None:
+        _listen(session, device, send)
+        return 0
     for line in _lines(sys.stdin.buffer):
         if line is None:
             send([{"type": "error", "field": None, "message": f"a line of more than "
@@ -71,6 +101,25 @@ def _body(args) -> int:
     if session.open:
         send(session.handle({"type": "end"}))
     return 0
+
+
+def _listen(session, device: int, send) -> None:
+    """The microphone's sound as one utterance, its frames written as they become final,
+    until Ctrl-C (or SIGTERM) ends it: then its last frames and end."""
+    from .. import interrupts
+    from ..stream.microphone import blocks
+
+    send(session.handle({"type": "listen", "rate": 16000}))
+    heard = blocks(device)
+    try:
+        for pcm in heard:
+            send(session.pcm(pcm))
+    except interrupts.Interrupted:
+        pass
+    finally:
+        heard.close()
+    if session.open:
+        send(session.handle({"type": "end"}))
 
 
 def _lines(stream):

@@ -1,0 +1,178 @@
+"""Live audio into `diviseme serve`: 10 concurrent streams of a real recording in real time, latency from sound to weights at 30 fps.
+
+The server runs as its own process (``diviseme serve --port 0 --fps 30``, two workers,
+living head on); this process runs 10 WebSocket clients on one asyncio loop, each sending
+the Harvard list 30 recording (53.6 s, 16 kHz) as `listen` and then 20 ms binary PCM chunks
+at real-time pace, the starts spread over a second. A frame's latency is from the send of
+the chunk that holds the frame's time (the moment that sound has reached the server's
+client, up to 20 ms after it was spoken) to the frame's arrival. Each client's frames are
+checked equal to offline audio-only sync's decoding in blocks (recognition.json
+``decoding: blocks``). Bounded: it stops by itself after the recording, or after 180 s.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+CLIENTS = int(os.environ.get("BENCH_LIVE_CLIENTS", "10"))
+FPS = 30
+CHUNK_S = 0.02
+TAKE = Path(__file__).resolve().parents[2] / "shared" / "data" / "audio" / \
+    "harvard-sentences-list30.16k.wav"
+TIMEOUT_S = 180.0
+
+
+def _offline(pcm_audio):
+    """Offline audio-only sync's frames for the take, decoding in blocks."""
+    from diviseme.pipeline.settings import ShotSettings, Source
+    from diviseme.pipeline.shot import make_tracks
+    from diviseme.speech import recognition
+    from diviseme.stream import offline_frames
+
+    p = recognition.parameters()
+    before, p["decoding"] = p["decoding"], "blocks"
+    try:
+        utterance = recognition.recognise(pcm_audio).utterance
+    finally:
+        p["decoding"] = before
+    settings = ShotSettings(source=Source(kind="text"), fps=FPS)
+    return [f.to_message() for f in offline_frames(make_tracks(settings, utterance))]
+
+
+async def _client(url: str, pcm: bytes, delay: float, out: dict) -> None:
+    from websockets.asyncio.client import connect
+
+    step = int(16000 * CHUNK_S) * 2
+    chunks = [pcm[i:i + step] for i in range(0, len(pcm), step)]
+    sent = [0.0] * len(chunks)
+    latencies, frames = [], []
+    async with connect(url, max_size=1 << 22, compression=None, ping_interval=None) as ws:
+        json.loads(await ws.recv())  # ready
+
+        async def receive():
+            async for raw in ws:
+                now = time.perf_counter()
+                m = json.loads(raw)
+                if m["type"] == "frame":
+                    k = min(int(m["time"] / CHUNK_S + 1e-9), len(chunks) - 1)
+                    if sent[k]:
+                        latencies.append((now - sent[k], m["phoneme"] is not None))
+                    else:  # a frame before its sound was sent cannot be: counted as an error
+                        out["errors"].append({"frame": m["frame"], "early": True})
+                    frames.append(m)
+                elif m["type"] == "end":
+                    return
+                elif m["type"] == "error":
+                    out["errors"].append(m)
+
+        listener = asyncio.create_task(receive())
+        await asyncio.sleep(delay)
+        await ws.send(json.dumps({"type": "listen", "rate": 16000}))
+        t0 = time.perf_counter()
+        for k, chunk in enumerate(chunks):
+            wait = t0 + (k + 1) * CHUNK_S - time.perf_counter()  # a chunk goes once spoken
+            if wait > 0:
+                await asyncio.sleep(wait)
+            sent[k] = time.perf_counter()
+            await ws.send(chunk)
+        await ws.send('{"type": "end"}')
+        await listener
+    out["latencies"] += latencies
+    out["streams"].append(frames)
+
+
+async def _load(url: str, pcm: bytes) -> dict:
+    rng = random.Random(7)
+    out = {"latencies": [], "streams": [], "errors": []}
+    tasks = [_client(url, pcm, rng.uniform(0.0, 1.0), out) for _ in range(CLIENTS)]
+    await asyncio.wait_for(asyncio.gather(*tasks), TIMEOUT_S)
+    return out
+
+
+def _server_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) of the server and its worker processes, from /proc."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    pids = [pid]
+    try:
+        pids += [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        pass
+    for p in pids:
+        try:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
+def main() -> dict:
+    if not TAKE.is_file():
+        print(f"live: skipped, {TAKE} not found")
+        return {}
+    from diviseme.speech.audio import read_audio
+
+    audio = read_audio(TAKE)
+    pcm = audio.mono().resampled(16000).int16()
+    expected = _offline(audio)
+    proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
+                             "--fps", str(FPS), "--workers", "2"], stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stderr.readline()
+        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        load0 = os.getloadavg()[0]
+        cpu0 = _server_cpu_s(proc.pid)
+        t0 = time.perf_counter()
+        got = asyncio.run(_load(f"ws://127.0.0.1:{port}", pcm))
+        wall = time.perf_counter() - t0
+        cpu = _server_cpu_s(proc.pid) - cpu0
+        load1 = os.getloadavg()[0]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    lat = np.array([t for t, _ in got["latencies"]]) * 1e3
+    speech = np.array([t for t, voiced in got["latencies"] if voiced]) * 1e3
+    differing = [sum(1 for a, b in zip(f, expected) if a != b) + abs(len(f) - len(expected))
+                 for f in got["streams"]]
+    worst = max((abs(a["weights"][k] - b["weights"][k]) for f in got["streams"]
+                 for a, b in zip(f, expected) for k in b["weights"]), default=0.0)
+    r = {"clients": CLIENTS, "fps": FPS, "take_s": round(audio.duration, 2),
+         "frames_per_client": len(expected),
+         "clients_equal_to_offline": sum(1 for f in got["streams"] if f == expected),
+         "frames_differing_max": max(differing, default=0),
+         "weight_difference_max": round(float(worst), 4),
+         "errors": len(got["errors"]), "wall_s": round(wall, 1),
+         "server_cpu_s": round(cpu, 1), "server_cores_busy": round(cpu / wall, 2),
+         "load_average_before": round(load0, 2), "load_average_after": round(load1, 2),
+         "latency_ms_p50": round(float(np.percentile(lat, 50)), 1),
+         "latency_ms_p99": round(float(np.percentile(lat, 99)), 1),
+         "latency_ms_max": round(float(lat.max()), 1),
+         "speech_latency_ms_p50": round(float(np.percentile(speech, 50)), 1),
+         "speech_latency_ms_p99": round(float(np.percentile(speech, 99)), 1)}
+    print(f"{CLIENTS} streams of {r['take_s']} s at {FPS} fps in 20 ms chunks, real time: "
+          f"{r['clients_equal_to_offline']} gave offline sync's {len(expected)} frames exactly "
+          f"(decoding in blocks); at most {r['frames_differing_max']} frames differ, by at most "
+          f"{r['weight_difference_max']:g} in a weight; {r['errors']} errors; the server used "
+          f"{r['server_cpu_s']:.1f} CPU s ({r['server_cores_busy']:.2f} cores busy); load "
+          f"average {load0:.2f} before, {load1:.2f} after")
+    print(f"sound to weights: p50 {r['latency_ms_p50']:.0f} ms, p99 {r['latency_ms_p99']:.0f} ms, "
+          f"max {r['latency_ms_max']:.0f} ms: "
+          f"{'meets' if r['latency_ms_p99'] <= 150 else 'misses'} p99 <= 150 ms; frames in "
+          f"speech (not in a pause) p50 {r['speech_latency_ms_p50']:.0f} ms, p99 "
+          f"{r['speech_latency_ms_p99']:.0f} ms")
+    return r
+
+
+if __name__ == "__main__":
+    main()
