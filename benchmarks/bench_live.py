@@ -48,6 +48,26 @@ def _offline(pcm_audio):
     return [f.to_message() for f in offline_frames(make_tracks(settings, utterance))]
 
 
+def _lookahead(pcm: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """The latency the method itself sets, whatever the CPU: for each frame, the audio heard
+    (to the end of the chunk that made it final) less the frame's time; in speech, all."""
+    from diviseme.pipeline.settings import ShotSettings, Source
+    from diviseme.stream.protocol import Session
+
+    session = Session(ShotSettings(source=Source(kind="text"), fps=FPS))
+    session.handle({"type": "listen", "rate": 16000})
+    step = int(16000 * CHUNK_S) * 2
+    waits, voiced = [], []
+    for i in range(0, len(pcm), step):
+        heard = min(i + step, len(pcm)) / 2 / 16000
+        for m in session.pcm(pcm[i:i + step]):
+            if m["type"] == "frame":
+                waits.append(heard - m["time"])
+                voiced.append(m["phoneme"] is not None)
+    waits, voiced = np.array(waits) * 1e3, np.array(voiced)
+    return waits, waits[voiced]
+
+
 async def _client(url: str, pcm: bytes, delay: float, out: dict) -> None:
     from websockets.asyncio.client import connect
 
@@ -125,6 +145,7 @@ def main() -> dict:
     audio = read_audio(TAKE)
     pcm = audio.mono().resampled(16000).int16()
     expected = _offline(audio)
+    ahead, ahead_speech = _lookahead(pcm)
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
                              "--fps", str(FPS), "--workers", "2"], stderr=subprocess.PIPE,
                             text=True)
@@ -159,7 +180,11 @@ def main() -> dict:
          "latency_ms_p99": round(float(np.percentile(lat, 99)), 1),
          "latency_ms_max": round(float(lat.max()), 1),
          "speech_latency_ms_p50": round(float(np.percentile(speech, 50)), 1),
-         "speech_latency_ms_p99": round(float(np.percentile(speech, 99)), 1)}
+         "speech_latency_ms_p99": round(float(np.percentile(speech, 99)), 1),
+         "method_wait_ms_p50": round(float(np.percentile(ahead, 50)), 1),
+         "method_wait_ms_p99": round(float(np.percentile(ahead, 99)), 1),
+         "method_wait_speech_ms_p50": round(float(np.percentile(ahead_speech, 50)), 1),
+         "method_wait_speech_ms_p99": round(float(np.percentile(ahead_speech, 99)), 1)}
     print(f"{CLIENTS} streams of {r['take_s']} s at {FPS} fps in 20 ms chunks, real time: "
           f"{r['clients_equal_to_offline']} gave offline sync's {len(expected)} frames exactly "
           f"(decoding in blocks); at most {r['frames_differing_max']} frames differ, by at most "
@@ -171,6 +196,10 @@ def main() -> dict:
           f"{'meets' if r['latency_ms_p99'] <= 150 else 'misses'} p99 <= 150 ms; frames in "
           f"speech (not in a pause) p50 {r['speech_latency_ms_p50']:.0f} ms, p99 "
           f"{r['speech_latency_ms_p99']:.0f} ms")
+    print(f"what the method waits for (audio heard beyond a frame when it is final, no CPU "
+          f"time): p50 {r['method_wait_ms_p50']:.0f} ms, p99 {r['method_wait_ms_p99']:.0f} ms; "
+          f"in speech p50 {r['method_wait_speech_ms_p50']:.0f} ms, p99 "
+          f"{r['method_wait_speech_ms_p99']:.0f} ms")
     return r
 
 
