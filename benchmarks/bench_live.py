@@ -69,12 +69,22 @@ def _lookahead(pcm: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 
 async def _client(url: str, pcm: bytes, delay: float, out: dict) -> None:
+    from websockets.exceptions import ConnectionClosed
+
+    try:
+        await _stream(url, pcm, delay, out)
+    except ConnectionClosed as exc:  # the server fell so far behind that its keepalive gave up
+        out["dropped"].append(str(exc))
+
+
+async def _stream(url: str, pcm: bytes, delay: float, out: dict) -> None:
     from websockets.asyncio.client import connect
 
     step = int(16000 * CHUNK_S) * 2
     chunks = [pcm[i:i + step] for i in range(0, len(pcm), step)]
     sent = [0.0] * len(chunks)
     latencies, frames = [], []
+    out["latencies"].append(latencies)  # filled as the frames come, kept if the client drops
     async with connect(url, max_size=1 << 22, compression=None, ping_interval=None) as ws:
         json.loads(await ws.recv())  # ready
 
@@ -106,13 +116,12 @@ async def _client(url: str, pcm: bytes, delay: float, out: dict) -> None:
             await ws.send(chunk)
         await ws.send('{"type": "end"}')
         await listener
-    out["latencies"] += latencies
     out["streams"].append(frames)
 
 
 async def _load(url: str, pcm: bytes) -> dict:
     rng = random.Random(7)
-    out = {"latencies": [], "streams": [], "errors": []}
+    out = {"latencies": [], "streams": [], "errors": [], "dropped": []}
     tasks = [_client(url, pcm, rng.uniform(0.0, 1.0), out) for _ in range(CLIENTS)]
     await asyncio.wait_for(asyncio.gather(*tasks), TIMEOUT_S)
     return out
@@ -162,8 +171,9 @@ def main() -> dict:
     finally:
         proc.terminate()
         proc.wait(timeout=30)
-    lat = np.array([t for t, _ in got["latencies"]]) * 1e3
-    speech = np.array([t for t, voiced in got["latencies"] if voiced]) * 1e3
+    every = [x for client in got["latencies"] for x in client]
+    lat = np.array([t for t, _ in every]) * 1e3
+    speech = np.array([t for t, voiced in every if voiced]) * 1e3
     differing = [sum(1 for a, b in zip(f, expected) if a != b) + abs(len(f) - len(expected))
                  for f in got["streams"]]
     worst = max((abs(a["weights"][k] - b["weights"][k]) for f in got["streams"]
@@ -173,7 +183,8 @@ def main() -> dict:
          "clients_equal_to_offline": sum(1 for f in got["streams"] if f == expected),
          "frames_differing_max": max(differing, default=0),
          "weight_difference_max": round(float(worst), 4),
-         "errors": len(got["errors"]), "wall_s": round(wall, 1),
+         "errors": len(got["errors"]), "dropped": len(got["dropped"]),
+         "wall_s": round(wall, 1),
          "server_cpu_s": round(cpu, 1), "server_cores_busy": round(cpu / wall, 2),
          "load_average_before": round(load0, 2), "load_average_after": round(load1, 2),
          "latency_ms_p50": round(float(np.percentile(lat, 50)), 1),
@@ -188,7 +199,8 @@ def main() -> dict:
     print(f"{CLIENTS} streams of {r['take_s']} s at {FPS} fps in 20 ms chunks, real time: "
           f"{r['clients_equal_to_offline']} gave offline sync's {len(expected)} frames exactly "
           f"(decoding in blocks); at most {r['frames_differing_max']} frames differ, by at most "
-          f"{r['weight_difference_max']:g} in a weight; {r['errors']} errors; the server used "
+          f"{r['weight_difference_max']:g} in a weight; {r['errors']} errors, {r['dropped']} "
+          f"connections dropped; the server used "
           f"{r['server_cpu_s']:.1f} CPU s ({r['server_cores_busy']:.2f} cores busy); load "
           f"average {load0:.2f} before, {load1:.2f} after")
     print(f"sound to weights: p50 {r['latency_ms_p50']:.0f} ms, p99 {r['latency_ms_p99']:.0f} ms, "
