@@ -53,12 +53,14 @@ class served:
         self.server.server_close()
 
 
-def drive(url: str, plan: list[dict], folder: Path) -> list:
-    """Run ``plan`` in one Chromium session; the result of each step."""
+def drive(url: str, plan: list[dict], folder: Path, microphone: Path | None = None) -> list:
+    """Run ``plan`` in one Chromium session; the result of each step. ``microphone``: a WAV
+    that Chromium's fake capture device plays as the microphone."""
     plan_file = folder / "plan.json"
     plan_file.write_text(json.dumps(plan))
+    env = dict(os.environ, DIVISEME_FAKE_MICROPHONE=str(microphone)) if microphone else None
     done = subprocess.run(browser_command() + [url, str(plan_file)], capture_output=True,
-                          text=True, timeout=120, cwd=REPO / "web")
+                          text=True, timeout=120, cwd=REPO / "web", env=env)
     out = json.loads(done.stdout.strip().splitlines()[-1]) if done.stdout.strip() else {}
     assert done.returncode == 0 and "error" not in out, (out.get("error"), done.stderr[-2000:])
     return out["results"]
@@ -249,6 +251,21 @@ def test_when_live_mode_connects_to_diviseme_serve_then_the_page_poses_the_head_
         got = live["bones"][key]
         assert min(np.abs(np.subtract(got, want)).max(), np.abs(np.add(got, want)).max()) < 1e-5, key
     assert any(abs(q[3]) < 0.99999 for q in joints.values())  # the head moved
+
+
+def test_when_the_page_listens_to_the_microphone_then_the_head_moves_from_the_returned_weights(
+        session, stream_server, tmp_path, shared_data):
+    browser_command()
+    take = shared_data / "audio" / "arctic_a0009.wav"
+    plan = [{"do": "microphone", "url": stream_server, "frames": 30, "timeout": 40000}]
+    with served(session["folder"] / "site") as url:
+        live = drive(url, plan, tmp_path, microphone=take)[0]
+    counts, log = live["counts"], live["log"]
+    assert live["mode"] == "live" and live["status"] == "listening to the microphone"
+    assert counts["received"] >= 30 and counts["shown"] == len(log) >= 3
+    assert max(e["error"] for e in log) < 1e-6  # the head's influences are the frame's weights
+    # speech came through: some shown frame is of a phone and opens or shapes the mouth
+    assert any(e["peak"] > 0.2 for e in log), [e["peak"] for e in log]
 
 
 def _rest_rotations(shot: Path) -> dict[str, list[float]]:

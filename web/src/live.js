@@ -11,7 +11,49 @@ function pcmBuffer(context, message) {
   return buffer;
 }
 
-export function connectLive(url, text, on) {
+// The microphone as the server's live audio: 16 kHz mono (the AudioContext resamples the
+// device), 16-bit little-endian PCM, one binary message per 512 samples (32 ms).
+const MIC_RATE = 16000;
+const MIC_BLOCK = 512;
+
+async function streamMicrophone(socket, on) {
+  const media = await navigator.mediaDevices.getUserMedia({
+    audio: { channelCount: 1, echoCancellation: false, noiseSuppression: false, autoGainControl: false },
+  });
+  const context = new AudioContext({ sampleRate: MIC_RATE });
+  const source = context.createMediaStreamSource(media);
+  const tap = context.createScriptProcessor(MIC_BLOCK, 1, 1);
+  const mute = context.createGain();
+  mute.gain.value = 0;  // the processor runs only when connected to the output: silently
+  socket.send(JSON.stringify({ type: "listen", rate: MIC_RATE, encoding: "pcm_s16le" }));
+  const started = context.currentTime;
+  tap.onaudioprocess = (event) => {
+    if (socket.readyState !== WebSocket.OPEN) return;
+    const input = event.inputBuffer.getChannelData(0);
+    const pcm = new Int16Array(input.length);
+    for (let i = 0; i < input.length; i += 1) {
+      const x = Math.max(-1, Math.min(1, input[i]));
+      pcm[i] = x < 0 ? Math.round(x * 32768) : Math.round(x * 32767);
+    }
+    socket.send(pcm.buffer);  // little-endian on every platform a browser runs on
+  };
+  source.connect(tap);
+  tap.connect(mute);
+  mute.connect(context.destination);
+  on.status("listening to the microphone");
+  return {
+    started,
+    context,
+    stop() {
+      tap.disconnect();
+      source.disconnect();
+      media.getTracks().forEach((track) => track.stop());
+      context.close();
+    },
+  };
+}
+
+export function connectLive(url, text, on, options = {}) {
   let socket;
   try {
     socket = new WebSocket(url);
@@ -41,9 +83,21 @@ export function connectLive(url, text, on) {
   }
 
   on.status(`connecting to ${url}`);
+  let microphone = null;
   socket.addEventListener("open", () => {
     on.status("connected");
-    if (text) socket.send(JSON.stringify({ type: "text", text }));
+    if (options.microphone) {
+      streamMicrophone(socket, on).then((mic) => {
+        microphone = mic;
+        origin = context.currentTime;  // the utterance's 0 s: its first sample, now
+        fresh = false;
+      }).catch((error) => {
+        on.status(`no microphone: ${error.message}`);
+        socket.close();
+      });
+    } else if (text) {
+      socket.send(JSON.stringify({ type: "text", text }));
+    }
   });
   socket.addEventListener("message", (event) => {
     let message;
@@ -72,6 +126,7 @@ export function connectLive(url, text, on) {
   });
   socket.addEventListener("close", () => {
     on.status("offline");
+    if (microphone) microphone.stop();
     setTimeout(() => { running = false; context.close(); on.closed(); }, 0);
   });
   socket.addEventListener("error", () => on.status(`cannot reach ${url}`));

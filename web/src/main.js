@@ -263,7 +263,9 @@ function wire() {
     if (event.code === "ArrowLeft") seek(state.frame - 1);
   });
   window.addEventListener("resize", render);
-  $("live-connect").addEventListener("click", () => {
+  $("live-connect").addEventListener("click", () => startLive(false));
+  $("live-mic").addEventListener("click", () => startLive(true));
+  function startLive(microphone) {
     if (state.live) { state.live.close(); return; }
     pause();
     state.mode = "live";
@@ -307,11 +309,12 @@ function wire() {
         scrub.disabled = false;
         scrub.max = String(frameCount() - 1);
         $("live-connect").textContent = "connect";
+        $("live-mic").textContent = "speak into the microphone";
         showFrame(state.frame);
       },
-    });
-    $("live-connect").textContent = "disconnect";
-  });
+    }, { microphone });
+    $(microphone ? "live-mic" : "live-connect").textContent = "disconnect";
+  }
 }
 
 // What the lanes, the slider and the phoneme row show now (read by the tests): the take's

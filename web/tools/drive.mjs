@@ -17,6 +17,10 @@ const args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "
   "--disable-background-networking", "--disable-component-update", "--disable-sync",
   "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
   "--autoplay-policy=no-user-gesture-required"];
+if (process.env.DIVISEME_FAKE_MICROPHONE) {  // a WAV as the microphone, allowed without asking
+  args.push("--use-fake-device-for-media-stream", "--use-fake-ui-for-media-stream",
+    `--use-file-for-fake-audio-capture=${process.env.DIVISEME_FAKE_MICROPHONE}`);
+}
 const context = await chromium.launchPersistentContext(profile, {
   executablePath, args, headless: true, viewport: { width: 960, height: 900 },
 });
@@ -85,6 +89,17 @@ try {
       }, null, { timeout: step.timeout || 10000 });
       const live = await page.evaluate(() => ({ lastLive: window.diviseme.lastLive, counts: window.diviseme.liveCounts(), log: window.diviseme.liveLog,
         influences: window.diviseme.influences(), bones: window.diviseme.bones(), status: document.getElementById("live-status").textContent }));
+      results.push({ ...(await frameState()), ...live });
+    } else if (step.do === "microphone") {
+      await page.fill("#live-url", step.url);
+      await page.click("#live-mic");
+      // frames of what the microphone hears, shown as they come
+      await page.waitForFunction((n) => {
+        const c = window.diviseme.liveCounts();
+        return c && c.received >= n && c.shown >= 3;
+      }, step.frames, { timeout: step.timeout || 20000 });
+      const live = await page.evaluate(() => ({ lastLive: window.diviseme.lastLive, counts: window.diviseme.liveCounts(), log: window.diviseme.liveLog,
+        influences: window.diviseme.influences(), status: document.getElementById("live-status").textContent }));
       results.push({ ...(await frameState()), ...live });
     } else {
       throw new Error(`unknown step ${JSON.stringify(step)}`);
