@@ -31,6 +31,16 @@ system-deps:
 	    echo "note: libllvm19 not found and not root; renders fall back to scalar_rgb"; \
 	  fi; \
 	fi
+	@# stream --microphone (sounddevice) loads the system's PortAudio
+	@if ! ls /usr/lib/*/libportaudio.so.2* >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    (DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libportaudio2 || \
+	     (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libportaudio2)) >/dev/null 2>&1 \
+	      || echo "warning: libportaudio2 could not be installed; stream --microphone says so"; \
+	  else \
+	    echo "note: libportaudio2 not found and not root; stream --microphone says so"; \
+	  fi; \
+	fi
 
 # A test forces an LLVM that Dr.Jit cannot render with (15 or 16) and checks the fall-back to
 # scalar_rgb; it skips without one. As root on Debian, add libllvm15 for it (about 25 MB).

@@ -68,7 +68,7 @@ def test_when_a_line_streams_as_messages_then_the_frames_equal_the_offline_track
 @pytest.mark.parametrize("line, field, words", [
     ("{not json", None, "not valid JSON"),
     ('[1, 2]', None, "JSON object"),
-    ('{"type": "dance"}', "type", "use one of text, phonemes, end, reset"),
+    ('{"type": "dance"}', "type", "use one of text, phonemes, listen, pcm, end, reset"),
     ('{"type": "phonemes"}', "phones", "required"),
     ('{"type": "phonemes", "phones": [{"phone": "m", "start": "0", "end": 1}]}',
      "phones[0].start", "not of type 'number'"),

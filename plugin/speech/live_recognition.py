@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 
-from ..datafiles import data_path
+from ..datafiles import bundled, data_path
 from ..errors import SpeechError
 from .alignment import DECODER_RATE, FRAME
 
@@ -25,11 +25,14 @@ _FRAME_SAMPLES = int(round(FRAME * DECODER_RATE))
 __all__ = ["BLOCK_S", "LiveDecoder", "decode_in_blocks", "lookahead_s"]
 
 
+def _parameters() -> dict:
+    """recognition.py's parameters (the same cached data/recognition.json)."""
+    return bundled("recognition.json", "diviseme.Recognition")
+
+
 def lookahead_s() -> float:
     """Seconds of audio the decoder must have heard beyond a segment before it is final."""
-    from .recognition import parameters
-
-    return float(parameters()["live_lookahead_s"])
+    return float(_parameters()["live_lookahead_s"])
 
 
 def _decoder():
@@ -37,9 +40,7 @@ def _decoder():
         import pocketsphinx
     except ImportError:
         raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
-    from .recognition import parameters
-
-    p = parameters()
+    p = _parameters()
     model = pocketsphinx.get_model_path()
     return pocketsphinx.Decoder(
         hmm=os.path.join(model, "en-us", "en-us"),
