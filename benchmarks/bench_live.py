@@ -1,13 +1,18 @@
-"""Live audio into `diviseme serve`: 10 concurrent streams of a real recording in real time, latency from sound to weights at 30 fps.
+"""Live audio into `diviseme serve`: 10 concurrent streams of a real recording in real time, latency from sound to its first (provisional) and final weights at 30 fps.
 
 The server runs as its own process (``diviseme serve --port 0 --fps 30``, two workers,
 living head on); this process runs 10 WebSocket clients on one asyncio loop, each sending
 the Harvard list 30 recording (53.6 s, 16 kHz) as `listen` and then 20 ms binary PCM chunks
 at real-time pace, the starts spread over a second. A frame's latency is from the send of
 the chunk that holds the frame's time (the moment that sound has reached the server's
-client, up to 20 ms after it was spoken) to the frame's arrival. Each client's frames are
-checked equal to offline audio-only sync's decoding in blocks (recognition.json
-``decoding: blocks``). Bounded: it stops by itself after the recording, or after 180 s.
+client, up to 20 ms after it was spoken) to the arrival of the frame's first message
+(provisional, from ``listen`` with ``provisional: true``) and of its final one. Each client's
+final frames are checked equal to offline audio-only sync's decoding in blocks
+(recognition.json ``decoding: blocks``), and each provisional frame is compared with the
+final frame for its time (mean and largest absolute weight difference; also for the first
+provisional frame of each time, the one a head following the newest frame shows).
+BENCH_LIVE_PROVISIONAL=0 asks for final frames only. Bounded: it stops by itself after the
+recording, or after 180 s.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import numpy as np
 CLIENTS = int(os.environ.get("BENCH_LIVE_CLIENTS", "10"))
 FPS = 30
 CHUNK_S = 0.02
+PROVISIONAL = os.environ.get("BENCH_LIVE_PROVISIONAL", "1") != "0"
 TAKE = Path(__file__).resolve().parents[2] / "shared" / "data" / "audio" / \
     "harvard-sentences-list30.16k.wav"
 TIMEOUT_S = 180.0
@@ -48,20 +54,23 @@ def _offline(pcm_audio):
     return [f.to_message() for f in offline_frames(make_tracks(settings, utterance))]
 
 
-def _lookahead(pcm: bytes) -> tuple[np.ndarray, np.ndarray]:
+def _lookahead(pcm: bytes, provisional: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The latency the method itself sets, whatever the CPU: for each frame, the audio heard
-    (to the end of the chunk that made it final) less the frame's time; in speech, all."""
+    (to the end of the chunk that made it final, or that brought its first provisional
+    frame) less the frame's time; in speech, all."""
     from diviseme.pipeline.settings import ShotSettings, Source
     from diviseme.stream.protocol import Session
 
     session = Session(ShotSettings(source=Source(kind="text"), fps=FPS))
-    session.handle({"type": "listen", "rate": 16000})
+    session.handle({"type": "listen", "rate": 16000, "provisional": provisional})
     step = int(16000 * CHUNK_S) * 2
-    waits, voiced = [], []
+    waits, voiced, seen = [], [], set()
     for i in range(0, len(pcm), step):
         heard = min(i + step, len(pcm)) / 2 / 16000
         for m in session.pcm(pcm[i:i + step]):
-            if m["type"] == "frame":
+            if m["type"] == "frame" and m["frame"] not in seen and \
+                    bool(m.get("provisional")) == provisional:
+                seen.add(m["frame"])
                 waits.append(heard - m["time"])
                 voiced.append(m["phoneme"] is not None)
     waits, voiced = np.array(waits) * 1e3, np.array(voiced)
@@ -83,8 +92,10 @@ async def _stream(url: str, pcm: bytes, delay: float, out: dict) -> None:
     step = int(16000 * CHUNK_S) * 2
     chunks = [pcm[i:i + step] for i in range(0, len(pcm), step)]
     sent = [0.0] * len(chunks)
-    latencies, frames = [], []
+    latencies, frames, first = [], [], []
+    waiting: dict[int, list] = {}  # frame -> provisional weights not yet met by the final
     out["latencies"].append(latencies)  # filled as the frames come, kept if the client drops
+    out["first"].append(first)
     async with connect(url, max_size=1 << 22, compression=None, ping_interval=None) as ws:
         json.loads(await ws.recv())  # ready
 
@@ -94,10 +105,20 @@ async def _stream(url: str, pcm: bytes, delay: float, out: dict) -> None:
                 m = json.loads(raw)
                 if m["type"] == "frame":
                     k = min(int(m["time"] / CHUNK_S + 1e-9), len(chunks) - 1)
-                    if sent[k]:
-                        latencies.append((now - sent[k], m["phoneme"] is not None))
-                    else:  # a frame before its sound was sent cannot be: counted as an error
+                    if not sent[k]:  # a frame before its sound was sent cannot be: an error
                         out["errors"].append({"frame": m["frame"], "early": True})
+                        continue
+                    lag = (now - sent[k], m["phoneme"] is not None)
+                    if m.get("provisional"):
+                        if m["frame"] not in waiting:
+                            waiting[m["frame"]] = []
+                            first.append(lag)
+                        waiting[m["frame"]].append(m["weights"])
+                        continue
+                    latencies.append(lag)
+                    if m["frame"] not in waiting and PROVISIONAL:
+                        first.append(lag)  # no provisional frame came before the final
+                    _compare(waiting.pop(m["frame"], []), m["weights"], out["differences"])
                     frames.append(m)
                 elif m["type"] == "end":
                     return
@@ -106,7 +127,8 @@ async def _stream(url: str, pcm: bytes, delay: float, out: dict) -> None:
 
         listener = asyncio.create_task(receive())
         await asyncio.sleep(delay)
-        await ws.send(json.dumps({"type": "listen", "rate": 16000}))
+        await ws.send(json.dumps({"type": "listen", "rate": 16000,
+                                  "provisional": PROVISIONAL}))
         t0 = time.perf_counter()
         for k, chunk in enumerate(chunks):
             wait = t0 + (k + 1) * CHUNK_S - time.perf_counter()  # a chunk goes once spoken
@@ -119,9 +141,22 @@ async def _stream(url: str, pcm: bytes, delay: float, out: dict) -> None:
     out["streams"].append(frames)
 
 
+def _compare(provisional: list[dict], final: dict, into: dict) -> None:
+    """Absolute weight differences of a frame's provisional messages from its final one:
+    all of them, and the first (sent soonest, shown when the frame's time comes)."""
+    names = list(final)
+    target = np.array([final[n] for n in names])
+    for i, weights in enumerate(provisional):
+        d = np.abs(np.array([weights.get(n, 0.0) for n in names]) - target)
+        into["all"].append((float(d.mean()), float(d.max())))
+        if i == 0:
+            into["first"].append((float(d.mean()), float(d.max())))
+
+
 async def _load(url: str, pcm: bytes) -> dict:
     rng = random.Random(7)
-    out = {"latencies": [], "streams": [], "errors": [], "dropped": []}
+    out = {"latencies": [], "first": [], "streams": [], "errors": [], "dropped": [],
+           "differences": {"all": [], "first": []}}
     tasks = [_client(url, pcm, rng.uniform(0.0, 1.0), out) for _ in range(CLIENTS)]
     await asyncio.wait_for(asyncio.gather(*tasks), TIMEOUT_S)
     return out
@@ -155,6 +190,7 @@ def main() -> dict:
     pcm = audio.mono().resampled(16000).int16()
     expected = _offline(audio)
     ahead, ahead_speech = _lookahead(pcm)
+    first_ahead, first_ahead_speech = _lookahead(pcm, True) if PROVISIONAL else (ahead, ahead_speech)
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
                              "--fps", str(FPS), "--workers", "2"], stderr=subprocess.PIPE,
                             text=True)
@@ -195,7 +231,25 @@ def main() -> dict:
          "method_wait_ms_p50": round(float(np.percentile(ahead, 50)), 1),
          "method_wait_ms_p99": round(float(np.percentile(ahead, 99)), 1),
          "method_wait_speech_ms_p50": round(float(np.percentile(ahead_speech, 50)), 1),
-         "method_wait_speech_ms_p99": round(float(np.percentile(ahead_speech, 99)), 1)}
+         "method_wait_speech_ms_p99": round(float(np.percentile(ahead_speech, 99)), 1),
+         "provisional": PROVISIONAL}
+    if PROVISIONAL:
+        firsts = np.array([t for client in got["first"] for t, _ in client]) * 1e3
+        diffs = got["differences"]
+        r.update({
+            "first_latency_ms_p50": round(float(np.percentile(firsts, 50)), 1),
+            "first_latency_ms_p99": round(float(np.percentile(firsts, 99)), 1),
+            "first_latency_ms_max": round(float(firsts.max()), 1),
+            "method_first_wait_ms_p50": round(float(np.percentile(first_ahead, 50)), 1),
+            "method_first_wait_ms_p99": round(float(np.percentile(first_ahead, 99)), 1),
+            "method_first_wait_speech_ms_p99": round(float(np.percentile(first_ahead_speech, 99)), 1),
+            "provisional_frames": len(diffs["all"]),
+            "provisional_mean_abs_difference": round(float(np.mean([a for a, _ in diffs["all"]])), 4),
+            "provisional_max_abs_difference": round(max(b for _, b in diffs["all"]), 4),
+            "first_provisional_mean_abs_difference":
+                round(float(np.mean([a for a, _ in diffs["first"]])), 4),
+            "first_provisional_p99_max_abs_difference":
+                round(float(np.percentile([b for _, b in diffs["first"]], 99)), 4)})
     print(f"{CLIENTS} streams of {r['take_s']} s at {FPS} fps in 20 ms chunks, real time: "
           f"{r['clients_equal_to_offline']} gave offline sync's {len(expected)} frames exactly "
           f"(decoding in blocks); at most {r['frames_differing_max']} frames differ, by at most "
@@ -212,6 +266,17 @@ def main() -> dict:
           f"time): p50 {r['method_wait_ms_p50']:.0f} ms, p99 {r['method_wait_ms_p99']:.0f} ms; "
           f"in speech p50 {r['method_wait_speech_ms_p50']:.0f} ms, p99 "
           f"{r['method_wait_speech_ms_p99']:.0f} ms")
+    if PROVISIONAL:
+        print(f"sound to first (provisional) weights: p50 {r['first_latency_ms_p50']:.0f} ms, "
+              f"p99 {r['first_latency_ms_p99']:.0f} ms, max {r['first_latency_ms_max']:.0f} ms: "
+              f"{'meets' if r['first_latency_ms_p99'] <= 150 else 'misses'} p99 <= 150 ms; "
+              f"the method's wait for them p50 {r['method_first_wait_ms_p50']:.0f} ms, p99 "
+              f"{r['method_first_wait_ms_p99']:.0f} ms")
+        print(f"provisional against final ({r['provisional_frames']} provisional frames): mean "
+              f"absolute weight difference {r['provisional_mean_abs_difference']:.4f}, largest "
+              f"{r['provisional_max_abs_difference']:.3f}; the first of each frame: mean "
+              f"{r['first_provisional_mean_abs_difference']:.4f}, p99 of its largest "
+              f"{r['first_provisional_p99_max_abs_difference']:.3f}")
     return r
 
 

@@ -104,12 +104,14 @@ def _body(args) -> int:
 
 
 def _listen(session, device: int, send) -> None:
-    """The microphone's sound as one utterance, its frames written as they become final,
-    until Ctrl-C (or SIGTERM) ends it: then its last frames and end."""
+    """The microphone's sound as one utterance, its frames written as they become final
+    (and provisional frames ahead of them), until Ctrl-C (or SIGTERM) ends it: then its
+    last frames and end."""
     from .. import interrupts
     from ..stream.microphone import blocks
 
-    send(session.handle({"type": "listen", "rate": 16000}))
+    # provisional frames too: a microphone's listener wants the mouth to follow now
+    send(session.handle({"type": "listen", "rate": 16000, "provisional": True}))
     heard = blocks(device)
     try:
         for pcm in heard:

@@ -93,6 +93,15 @@ class LiveDecoder:
         self.finished = True
         return self._take(None)
 
+    def partial(self) -> list[tuple[str, float, float]]:
+        """The segments of the current best path after the last final one: what the decoder
+        thinks so far of the audio not yet final (they may still change; nothing is made
+        final)."""
+        if self.finished or self._samples // _FRAME_SAMPLES <= self._final_end:
+            return []
+        self._d.hyp()
+        return self._segments(None)[0]
+
     def _take(self, limit: int | None) -> list[tuple[str, float, float]]:
         """Segments of the current best path that end by ``limit`` frames (None: all),
         after the last final one; the first is cut to start where that one ended."""
@@ -100,19 +109,26 @@ class LiveDecoder:
             return []
         if limit is not None:
             self._d.hyp()  # the partial hypothesis: seg() then walks its path
+        out, self._final_end = self._segments(limit)
+        return out
+
+    def _segments(self, limit: int | None) -> tuple[list[tuple[str, float, float]], int]:
+        """The path's segments after the last final one that end by ``limit`` frames, and
+        the end of the last of them (seg() walks the path hyp() or end_utt() last made)."""
         out = []
+        final_end = self._final_end
         for s in self._d.seg() or ():
             end = s.end_frame + 1
-            if end <= self._final_end:
+            if end <= final_end:
                 continue
             if limit is not None and end > limit:
                 break
-            start = max(s.start_frame, self._final_end)
-            if start > self._final_end:  # a gap on the path: silence
-                out.append(("SIL", self._final_end * FRAME, start * FRAME))
+            start = max(s.start_frame, final_end)
+            if start > final_end:  # a gap on the path: silence
+                out.append(("SIL", final_end * FRAME, start * FRAME))
             out.append((s.word, start * FRAME, end * FRAME))
-            self._final_end = end
-        return out
+            final_end = end
+        return out, final_end
 
 
 def decode_in_blocks(pcm: bytes) -> list[tuple[str, float, float]]:

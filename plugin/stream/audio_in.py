@@ -68,6 +68,29 @@ class AudioIn:
             self._held = None
         return out
 
+    def provisional(self) -> list[dict]:
+        """The phones after the final ones as far as the audio heard, changing nothing:
+        the held phone, the decoder's partial segments, and a pause from their end to the
+        audio's end (where nothing is known yet, the mouth rests)."""
+        held = None if self._held is None else list(self._held)
+        levels = len(self._speech_levels)
+        try:
+            out = self._phones(self.decoder.partial())
+            last = self._held
+        finally:
+            self._held = held
+            del self._speech_levels[levels:]
+        end = self.seconds
+        if last is not None and last[0] == PAUSE:
+            last = [PAUSE, last[1], max(last[2], end), None]
+        elif end > (last[2] if last is not None else 0.0) + 1e-9:
+            if last is not None:
+                out.append(_message(last))
+            last = [PAUSE, last[2] if last is not None else 0.0, end, None]
+        if last is not None:
+            out.append(_message(last))
+        return out
+
     def _add_levels(self, x: np.ndarray) -> None:
         # the levels of closures.frame_levels: float samples as a WAV reads them, 10 ms frames
         samples = np.concatenate((self._tail, x.astype(np.float32) / np.float32(32768.0)))

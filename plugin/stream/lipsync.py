@@ -9,6 +9,7 @@ however the phones are split into pushes.
 from __future__ import annotations
 
 import bisect
+import copy
 import math
 from dataclasses import dataclass, replace
 from fractions import Fraction
@@ -258,6 +259,20 @@ class Stream:
             raise
         for q in self.phones[len(self._starts):]:
             self._starts.append(q.start)
+
+    def fork(self) -> Stream:
+        """A copy that phones may be tried on (provisional frames): what it is given and
+        what it makes leave this stream as it was. Its phones are those held, so forking
+        costs a list copy of them; the mouth's and living head's windows stay as short."""
+        twin = copy.copy(self)
+        twin.checker = copy.copy(self.checker)
+        twin.checker.phones = list(self.checker.phones)
+        twin.words, twin._starts = list(self.words), list(self._starts)
+        twin._scales = list(self._scales)
+        twin.mouth = self.mouth.fork()
+        if self.living is not None:
+            twin.living = self.living.fork()
+        return twin
 
     # -- output -----------------------------------------------------------------------
 

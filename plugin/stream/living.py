@@ -10,6 +10,7 @@ blink still to come can reach it: ``lead`` s before an accented vowel for the br
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -91,6 +92,15 @@ class LivingHead:
         if self.blinks:
             limit = min(limit, self.clock.advance(known, lasts))
         return limit
+
+    def fork(self) -> LivingHead:
+        """A copy whose feeding and frames leave this one as it was (the blink clock's
+        random state included)."""
+        twin = copy.copy(self)
+        twin.clock = copy.deepcopy(self.clock, {id(self.params): self.params})
+        twin.accented = {s: list(kept) for s, kept in self.accented.items()}
+        twin.nodding = list(self.nodding)
+        return twin
 
     @property
     def fed(self) -> int:

@@ -23,6 +23,7 @@ frame still to come) that its left edge changes nothing that is used.
 from __future__ import annotations
 
 import bisect
+import copy
 import math
 
 import numpy as np
@@ -132,6 +133,12 @@ class DivisemeMouth:
                 hi = mid
         return targets[lo - 1] if lo > 0 else 0
 
+    def fork(self) -> DivisemeMouth:
+        """A copy whose updates leave this one as it was."""
+        twin = copy.copy(self)
+        twin.marks, twin._targets = list(self.marks), list(self._targets)
+        return twin
+
     def first_needed(self, phones, time: float) -> int:
         """The first phone a window may still start at (windows only move on)."""
         return self._window_start(phones)
@@ -188,6 +195,12 @@ class DominanceMouth:
         last = phones[-1]
         known = last.start if last.symbol == PAUSE else last.end
         return known - self.ahead
+
+    def fork(self) -> DominanceMouth:
+        """A copy whose updates leave this one as it was."""
+        twin = copy.copy(self)
+        twin._starts = list(self._starts)
+        return twin
 
     def first_needed(self, phones, time: float) -> int:
         """The first phone the window of a frame at ``time`` or later may start at."""

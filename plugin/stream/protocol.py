@@ -192,6 +192,8 @@ class Session:
         self._t0 = None
         self._sent = 0
         self.listening = None  # audio_in.AudioIn while an utterance of live audio is open
+        self.provisional = False  # the open listen asked for provisional frames
+        self._provisional_to = -1  # the last frame index provisional frames were sent to
 
     @property
     def open(self) -> bool:
@@ -272,6 +274,8 @@ class Session:
         self._t0 = None
         self._sent = 0
         self.listening = None
+        self.provisional = False
+        self._provisional_to = -1
 
     # -- live audio -------------------------------------------------------------------
 
@@ -288,6 +292,7 @@ class Session:
                      f"{rate} Hz is not taken: live audio comes at {accepted} (16-bit mono "
                      "little-endian PCM); resample it before sending"}]
         self.listening = AudioIn()
+        self.provisional = bool(message.get("provisional", False))
         self._t0 = self.clock()
         return []
 
@@ -332,7 +337,35 @@ class Session:
                          f"real time (at most {self.max_ahead_s:g} s ahead): send it as it is "
                          "heard; the chunk is dropped"}]
         phones = live.feed(data)
-        return self._phonemes(phones) if phones else []
+        out = self._phonemes(phones) if phones else []
+        if self.provisional and self.listening is live:
+            out += self._provisional_frames(live)
+        return out
+
+    def _provisional_frames(self, live) -> list[dict]:
+        """Frames from the last final one to the audio heard, made on a fork of the stream
+        from the held phone, the decoder's partial segments and a pause to the audio's end;
+        marked provisional (final frames for the same times replace them). Sent once the
+        audio has passed a frame not yet sent provisionally."""
+        stream = self.stream
+        last = int(live.seconds / stream.step + 1e-9)  # the last frame the audio has reached
+        if last <= self._provisional_to or last < stream._next:
+            return []
+        twin = stream.fork()
+        try:
+            for item in live.provisional():
+                twin.add(item["phone"], item["start"], item["end"], item.get("stress"))
+            twin._spoke = True  # silence so far: the mouth rests
+            run = twin.end()
+        except InputError:  # pragma: no cover - the recogniser's phones are in order
+            return []
+        self._provisional_to = last
+        out = []
+        for frame in run[:max(last + 1 - stream._next, 0)]:
+            message = frame.to_message()
+            message["provisional"] = True
+            out.append(message)
+        return out
 
     def _end_listening(self) -> list[dict]:
         phones = self.listening.finish()

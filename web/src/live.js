@@ -25,7 +25,9 @@ async function streamMicrophone(socket, on) {
   const tap = context.createScriptProcessor(MIC_BLOCK, 1, 1);
   const mute = context.createGain();
   mute.gain.value = 0;  // the processor runs only when connected to the output: silently
-  socket.send(JSON.stringify({ type: "listen", rate: MIC_RATE, encoding: "pcm_s16le" }));
+  // provisional frames: the head follows the speaker within a frame or two of the sound
+  // instead of waiting for the recognition to settle; final frames replace them
+  socket.send(JSON.stringify({ type: "listen", rate: MIC_RATE, encoding: "pcm_s16le", provisional: true }));
   const started = context.currentTime;
   tap.onaudioprocess = (event) => {
     if (socket.readyState !== WebSocket.OPEN) return;
@@ -68,16 +70,41 @@ export function connectLive(url, text, on, options = {}) {
   let fresh = true;  // the next sound starts an utterance
   let ready = null;
   let running = true;
-  const counts = { received: 0, shown: 0, ended: 0 };
+  const counts = { received: 0, shown: 0, ended: 0, provisional: 0, replaced: 0 };
+  let shown = null;  // the frame on the head
 
+  function display(message) {
+    shown = message;
+    counts.shown += 1;
+    on.frame(message, ready);
+  }
+
+  // Queue a frame in time order; a later message for the same frame replaces the queued one
+  // (a final frame its provisional one; a provisional frame never replaces a final one).
+  function enqueue(message) {
+    const same = queue.findIndex((m) => m.frame === message.frame);
+    if (same >= 0) {
+      if (message.provisional && !queue[same].provisional) return;
+      queue[same] = message;
+    } else {
+      const after = queue.findIndex((m) => m.time > message.time);
+      queue.splice(after < 0 ? queue.length : after, 0, message);
+    }
+  }
+
+  // The head follows the newest frame whose time has come: a final frame for a time already
+  // past replaces the provisional one on the head only when that is the frame shown.
   function show() {
     if (!running) return;
     const now = origin === null ? Infinity : context.currentTime - origin;
     let latest = null;
-    while (queue.length && queue[0].time <= now) latest = queue.shift();
-    if (latest) {
-      counts.shown += 1;
-      on.frame(latest, ready);
+    while (queue.length && queue[0].time <= now) {
+      const next = queue.shift();
+      if (!latest || next.time >= latest.time) latest = next;
+    }
+    if (latest && (!shown || latest.time > shown.time
+                   || (latest.frame === shown.frame && shown.provisional && !latest.provisional))) {
+      display(latest);
     }
     requestAnimationFrame(show);
   }
@@ -113,9 +140,14 @@ export function connectLive(url, text, on, options = {}) {
       source.connect(context.destination);
       source.start(origin + message.start);
     } else if (message.type === "frame") {
-      counts.received += 1;
-      queue.push(message);
-      if (on.received) on.received(message);
+      if (message.provisional) {
+        counts.provisional += 1;
+      } else {
+        counts.received += 1;
+        if (shown && shown.provisional && shown.frame === message.frame) counts.replaced += 1;
+        if (on.received) on.received(message);  // the timeline holds final frames only
+      }
+      enqueue(message);
     } else if (message.type === "end") {
       counts.ended += 1;
       fresh = true;

@@ -294,11 +294,13 @@ function wire() {
         $("frame").textContent = String(message.frame);
         $("phoneme").textContent = message.phoneme || "(pause)";
         $("time").textContent = `${Number(message.time).toFixed(3)} s`;
-        const index = timeline.take.indexOfFrame(message.frame);
+        // a provisional frame is not on the timeline (it holds final frames): its last row
+        const found = timeline.take.indexOfFrame(message.frame);
+        const index = found >= 0 ? found : timeline.take.frames.length - 1;
         scrub.max = String(timeline.take.frames.length - 1);
         scrub.value = String(index);
         const drawn = drawTimeline(index);
-        state.liveLog.push({ frame: message.frame, peak: Math.max(0, ...Object.values(message.weights)),
+        state.liveLog.push({ frame: message.frame, provisional: Boolean(message.provisional), peak: Math.max(0, ...Object.values(message.weights)),
                              posed, error, shapes, weights: message.weights,
                              timeline: timelineState(drawn, index) });
       },
