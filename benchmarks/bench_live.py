@@ -4,7 +4,7 @@ The server runs as its own process (``diviseme serve --port 0 --fps 30``, two wo
 living head on); this process runs 10 WebSocket clients on one asyncio loop, each sending
 the Harvard list 30 recording (53.6 s, 16 kHz) as `listen` and then 20 ms binary PCM chunks
 at real-time pace, the starts spread over a second. A frame's latency is from the send of
-the chunk that holds the frame's time (the moment that sound has reached the server's
+the chunk whose end reaches the frame's time (the moment that sound has reached the server's
 client, up to 20 ms after it was spoken) to the arrival of the frame's first message
 (provisional, from ``listen`` with ``provisional: true``) and of its final one. Each client's
 final frames are checked equal to offline audio-only sync's decoding in blocks
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import random
 import subprocess
@@ -104,7 +105,8 @@ async def _stream(url: str, pcm: bytes, delay: float, out: dict) -> None:
                 now = time.perf_counter()
                 m = json.loads(raw)
                 if m["type"] == "frame":
-                    k = min(int(m["time"] / CHUNK_S + 1e-9), len(chunks) - 1)
+                    # the chunk whose end reaches the frame's time
+                    k = min(max(math.ceil(m["time"] / CHUNK_S - 1e-9) - 1, 0), len(chunks) - 1)
                     if not sent[k]:  # a frame before its sound was sent cannot be: an error
                         out["errors"].append({"frame": m["frame"], "early": True})
                         continue
@@ -190,7 +192,7 @@ def main() -> dict:
     pcm = audio.mono().resampled(16000).int16()
     expected = _offline(audio)
     ahead, ahead_speech = _lookahead(pcm)
-    first_ahead, first_ahead_speech = _lookahead(pcm, True) if PROVISIONAL else (ahead, ahead_speech)
+    first_ahead = _lookahead(pcm, True)[0] if PROVISIONAL else ahead
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
                              "--fps", str(FPS), "--workers", "2"], stderr=subprocess.PIPE,
                             text=True)
@@ -242,7 +244,6 @@ def main() -> dict:
             "first_latency_ms_max": round(float(firsts.max()), 1),
             "method_first_wait_ms_p50": round(float(np.percentile(first_ahead, 50)), 1),
             "method_first_wait_ms_p99": round(float(np.percentile(first_ahead, 99)), 1),
-            "method_first_wait_speech_ms_p99": round(float(np.percentile(first_ahead_speech, 99)), 1),
             "provisional_frames": len(diffs["all"]),
             "provisional_mean_abs_difference": round(float(np.mean([a for a, _ in diffs["all"]])), 4),
             "provisional_max_abs_difference": round(max(b for _, b in diffs["all"]), 4),

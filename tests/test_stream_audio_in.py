@@ -180,3 +180,111 @@ def test_when_pcm_comes_as_base64_lines_then_bad_base64_is_named(shared_data):
     out = first + session.handle({"type": "end"})
     assert [m["type"] for m in out if m["type"] != "frame"] == ["end", "ready"]
     assert out[-2]["frames"] == 31  # 0 to 1 s at 30 fps
+
+
+def _session_answers(pcm: bytes, listen: dict) -> list[tuple[float, list[dict]]]:
+    """(seconds of audio heard, the answer) for each 20 ms chunk of ``pcm``, then for end;
+    frames numbered from 0 (SETTINGS' shots start at frame 1001)."""
+    session = Session(SETTINGS)
+    first = session.ready()["start_frame"]
+    assert first == 1001
+    assert session.handle(listen) == []
+    out = []
+    for i in range(0, len(pcm), CHUNK):
+        out.append((min(i + CHUNK, len(pcm)) / 32000, session.pcm(pcm[i:i + CHUNK])))
+    out.append((len(pcm) / 32000, session.handle({"type": "end"})))
+    for _, answer in out:
+        for m in answer:
+            if m["type"] == "frame":
+                m["frame"] -= first
+    return out
+
+
+def test_when_a_client_asks_for_provisional_frames_then_each_chunk_brings_them_up_to_the_audio_heard(
+        shared_data, blocks):
+    from diviseme.stream.protocol import _validator
+
+    _, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    answers = _session_answers(pcm, {"type": "listen", "rate": 16000, "provisional": True})
+    final_to = -1  # the last final frame sent
+    shown = -1  # the last frame the audio has reached so far, with a provisional frame
+    first: dict[int, tuple[bool, float]] = {}  # frame -> (provisional?, audio heard) at first
+    for heard, answer in answers[:-1]:
+        frames = [m for m in answer if m["type"] == "frame"]
+        final = [m["frame"] for m in frames if not m.get("provisional")]
+        provisional = [m for m in frames if m.get("provisional")]
+        for m in frames:
+            _validator("frame").validate(m)
+            first.setdefault(m["frame"], (bool(m.get("provisional")), heard))
+        # final frames come first in an answer, as without provisional frames
+        assert [m["frame"] for m in frames[:len(final)]] == final
+        if final:
+            assert final == list(range(final_to + 1, final_to + 1 + len(final)))
+            final_to = final[-1]
+        reached = int(heard * 30 + 1e-9)
+        if reached > shown and reached > final_to:
+            # a chunk that passes a new frame: it, and those after the last final frame that
+            # lie within the decoder's lookahead (0.2 s: 6 frames) of the one sent before
+            start = max(final_to + 1, shown + 1 - 6)
+            assert [m["frame"] for m in provisional] == list(range(start, reached + 1))
+            assert all(m["provisional"] is True and m["time"] <= heard + 1e-9
+                       for m in provisional)
+            shown = reached
+        else:
+            assert provisional == []
+    assert all(not m.get("provisional") for m in answers[-1][1])  # end: final frames only
+    end = answers[-1][1][-2]
+    assert end["type"] == "end" and end["frames"] == 94
+    # every frame the audio reached came first as a provisional frame, within a chunk of
+    # its sound (the final ones wait for the method's context: up to seconds)
+    reached = [f for f in range(94) if f / 30 <= len(pcm) / 32000]
+    assert len(reached) == 93
+    assert all(first[f][0] for f in reached)
+    assert max(first[f][1] - f / 30 for f in reached) <= 0.02 + 1e-9
+    # and they are guesses near the final frames: the mouth moves the same way on average
+    finals = {m["frame"]: m["weights"] for _, a in answers for m in a
+              if m["type"] == "frame" and not m.get("provisional")}
+    diffs = [abs(w - finals[m["frame"]][k]) for _, a in answers for m in a
+             if m.get("provisional") for k, w in m["weights"].items()]
+    assert 0.0 < sum(diffs) / len(diffs) < 0.05
+
+
+def test_when_a_client_does_not_ask_for_provisional_frames_then_its_stream_is_the_final_one(
+        shared_data, blocks):
+    _, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    plain = _session_answers(pcm, {"type": "listen", "rate": 16000})
+    off = _session_answers(pcm, {"type": "listen", "rate": 16000, "provisional": False})
+    asked = _session_answers(pcm, {"type": "listen", "rate": 16000, "provisional": True})
+    assert off == plain
+    assert not any(m.get("provisional") for _, a in plain for m in a)
+    # a client that ignores the provisional frames gets the same messages, chunk by chunk
+    assert [[m for m in a if not m.get("provisional")] for _, a in asked] == [a for _, a in plain]
+    assert sum(1 for _, a in asked for m in a if m.get("provisional")) > 93
+
+
+def test_when_arctic_is_streamed_with_provisional_frames_then_final_frames_replace_them_and_equal_offline(
+        shared_data, server, blocks):
+    audio, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    got = []
+    with connect(server) as ws:
+        assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+        ws.send(json.dumps({"type": "listen", "rate": 16000, "provisional": True}))
+        t0 = time.monotonic()
+        for k, i in enumerate(range(0, len(pcm), CHUNK)):
+            time.sleep(max(t0 + k * 0.02 - time.monotonic(), 0.0))
+            ws.send(pcm[i:i + CHUNK])
+        ws.send('{"type": "end"}')
+        got = _until(ws, "end")
+        assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+    assert [m["type"] for m in got if m["type"] != "frame"] == ["end"]
+    final = [m for m in got if m["type"] == "frame" and not m.get("provisional")]
+    expected = [f.to_message() for f in offline_frames(
+        make_tracks(SETTINGS, recognition.recognise(audio).utterance))]
+    assert final == expected and got[-1]["frames"] == 94
+    # each frame the audio reached came provisionally before its final frame replaced it
+    order = [(m["frame"] - 1001, bool(m.get("provisional"))) for m in got if m["type"] == "frame"]
+    for f in range(93):
+        assert order.index((f, True)) < order.index((f, False)), f
+    # no provisional frame after a frame's final one
+    final_at = {f: i for i, (f, p) in enumerate(order) if not p}
+    assert all(i < final_at[f] for i, (f, p) in enumerate(order) if p)

@@ -266,6 +266,13 @@ def test_when_the_page_listens_to_the_microphone_then_the_head_moves_from_the_re
     assert max(e["error"] for e in log) < 1e-6  # the head's influences are the frame's weights
     # speech came through: some shown frame is of a phone and opens or shapes the mouth
     assert any(e["peak"] > 0.2 for e in log), [e["peak"] for e in log]
+    # the page asks for provisional frames: the head shows them where no final frame is yet,
+    # follows the newest frame (never back in time), and a final frame replaces only the
+    # provisional one of its own time
+    assert counts["provisional"] > 0 and any(e["provisional"] for e in log)
+    for before, after in zip(log, log[1:]):
+        assert after["frame"] > before["frame"] or (
+            after["frame"] == before["frame"] and before["provisional"] and not after["provisional"])
 
 
 def _rest_rotations(shot: Path) -> dict[str, list[float]]:

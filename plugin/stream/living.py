@@ -97,7 +97,11 @@ class LivingHead:
         """A copy whose feeding and frames leave this one as it was (the blink clock's
         random state included)."""
         twin = copy.copy(self)
-        twin.clock = copy.deepcopy(self.clock, {id(self.params): self.params})
+        twin.clock = clock = copy.copy(self.clock)
+        clock.blinks, clock.todo = list(clock.blinks), list(clock.todo)
+        bits = type(clock.rng.bit_generator)()
+        bits.state = clock.rng.bit_generator.state
+        clock.rng = np.random.Generator(bits)
         twin.accented = {s: list(kept) for s, kept in self.accented.items()}
         twin.nodding = list(self.nodding)
         return twin

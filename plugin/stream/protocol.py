@@ -293,6 +293,12 @@ class Session:
                      "little-endian PCM); resample it before sending"}]
         self.listening = AudioIn()
         self.provisional = bool(message.get("provisional", False))
+        if self.provisional:
+            from ..speech.live_recognition import lookahead_s
+
+            # frames sent provisionally are sent again while they lie within the decoder's
+            # lookahead of the audio heard (where its partial path still changes)
+            self._revise = int(round(lookahead_s() / self.stream.step))
         self._t0 = self.clock()
         return []
 
@@ -343,15 +349,19 @@ class Session:
         return out
 
     def _provisional_frames(self, live) -> list[dict]:
-        """Frames from the last final one to the audio heard, made on a fork of the stream
-        from the held phone, the decoder's partial segments and a pause to the audio's end;
-        marked provisional (final frames for the same times replace them). Sent once the
-        audio has passed a frame not yet sent provisionally."""
+        """Frames after the last final one up to the audio heard, made on a fork of the
+        stream from the held phone, the decoder's partial segments and a pause to the audio's
+        end; marked provisional (final frames for the same times replace them). Sent once
+        the audio has passed a frame not yet sent provisionally: that frame, and those sent
+        before within the decoder's lookahead of it (the rest keep their last values until
+        their final frames come)."""
         stream = self.stream
         last = int(live.seconds / stream.step + 1e-9)  # the last frame the audio has reached
         if last <= self._provisional_to or last < stream._next:
             return []
+        first = max(stream._next, self._provisional_to + 1 - self._revise)
         twin = stream.fork()
+        twin._next = first  # its frames start here (the head's rate limiter from the last final)
         try:
             for item in live.provisional():
                 twin.add(item["phone"], item["start"], item["end"], item.get("stress"))
@@ -361,7 +371,7 @@ class Session:
             return []
         self._provisional_to = last
         out = []
-        for frame in run[:max(last + 1 - stream._next, 0)]:
+        for frame in run[:max(last + 1 - first, 0)]:
             message = frame.to_message()
             message["provisional"] = True
             out.append(message)
