@@ -288,3 +288,30 @@ def test_when_arctic_is_streamed_with_provisional_frames_then_final_frames_repla
     # no provisional frame after a frame's final one
     final_at = {f: i for i, (f, p) in enumerate(order) if not p}
     assert all(i < final_at[f] for i, (f, p) in enumerate(order) if p)
+
+
+def test_when_the_server_answers_chunks_late_then_it_sheds_provisional_frames_until_it_catches_up(
+        shared_data):
+    from diviseme.stream.protocol import PROVISIONAL_SHED_S
+
+    assert PROVISIONAL_SHED_S == 0.1
+    _, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    now = [100.0]
+    session = Session(SETTINGS, clock=lambda: now[0])
+    session.handle({"type": "listen", "rate": 16000, "provisional": True})
+    plain = Session(SETTINGS)
+    plain.handle({"type": "listen", "rate": 16000})
+    with_provisional = []
+    for k, i in enumerate(range(0, len(pcm), CHUNK)):
+        # real time for 1 s; then the answers fall 0.3 s behind for 0.5 s of audio and
+        # catch up again (answered as fast as they come) over the next 0.5 s
+        now[0] += 0.02 if k < 50 else 0.02 + 0.3 / 25 if k < 75 else 0.02 - 0.3 / 25 if k < 100 \
+            else 0.02
+        answer = session.pcm(pcm[i:i + CHUNK])
+        final = [m for m in answer if not m.get("provisional")]
+        assert final == plain.pcm(pcm[i:i + CHUNK])  # final frames as without provisional
+        with_provisional.append(len(final) < len(answer))
+    behind = [k for k in range(len(with_provisional)) if 50 <= k < 100
+              and (k - 49) * 0.3 / 25 - max(k - 74, 0) * 0.6 / 25 > 0.1 + 1e-9]
+    assert behind and not any(with_provisional[k] for k in behind)
+    assert sum(with_provisional[:50]) > 25 and sum(with_provisional[100:]) > 25

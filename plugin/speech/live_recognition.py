@@ -62,6 +62,7 @@ class LiveDecoder:
         self._lookahead = int(round(lookahead_s() / FRAME))
         self._samples = 0       # samples given to the decoder
         self._final_end = 0     # the end (in decoder frames) of the last final segment
+        self._path_at = -1      # the samples decoded when hyp() last made the path
         self.finished = False
 
     @property
@@ -99,8 +100,15 @@ class LiveDecoder:
         final)."""
         if self.finished or self._samples // _FRAME_SAMPLES <= self._final_end:
             return []
-        self._d.hyp()
+        self._hyp()
         return self._segments(None)[0]
+
+    def _hyp(self) -> None:
+        """The partial hypothesis of the audio decoded so far (seg() then walks its path),
+        made once for each block."""
+        if self._path_at != self._samples:
+            self._d.hyp()
+            self._path_at = self._samples
 
     def _take(self, limit: int | None) -> list[tuple[str, float, float]]:
         """Segments of the current best path that end by ``limit`` frames (None: all),
@@ -108,7 +116,7 @@ class LiveDecoder:
         if limit is not None and limit <= self._final_end:
             return []
         if limit is not None:
-            self._d.hyp()  # the partial hypothesis: seg() then walks its path
+            self._hyp()
         out, self._final_end = self._segments(limit)
         return out
 

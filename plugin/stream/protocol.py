@@ -29,6 +29,10 @@ MAX_MESSAGE = 1 << 20
 AUDIO_CHUNK_S = 0.1
 #: the sample rate of live audio (listen messages)
 RATE = 16000
+#: provisional frames are left out of the answer to a chunk answered this many seconds later
+#: than the earliest the audio so far allowed: a server behind its clients sheds them (they
+#: would come too late to be of use) rather than fall further behind
+PROVISIONAL_SHED_S = 0.1
 
 __all__ = ["MAX_MESSAGE", "PROTOCOL", "ProtocolError", "Session", "check_client", "schema"]
 
@@ -194,6 +198,7 @@ class Session:
         self.listening = None  # audio_in.AudioIn while an utterance of live audio is open
         self.provisional = False  # the open listen asked for provisional frames
         self._provisional_to = -1  # the last frame index provisional frames were sent to
+        self._lead = None  # the least (clock - audio heard) so far: the client's start
 
     @property
     def open(self) -> bool:
@@ -276,6 +281,7 @@ class Session:
         self.listening = None
         self.provisional = False
         self._provisional_to = -1
+        self._lead = None
 
     # -- live audio -------------------------------------------------------------------
 
@@ -344,9 +350,17 @@ class Session:
                          "heard; the chunk is dropped"}]
         phones = live.feed(data)
         out = self._phonemes(phones) if phones else []
-        if self.provisional and self.listening is live:
+        if self.provisional and self.listening is live and not self._behind(live):
             out += self._provisional_frames(live)
         return out
+
+    def _behind(self, live) -> bool:
+        """True when this chunk is answered more than PROVISIONAL_SHED_S later than the
+        audio so far allowed (its arrival, were the answers as fast as the audio)."""
+        lead = self.clock() - live.seconds
+        if self._lead is None or lead < self._lead:
+            self._lead = lead
+        return lead - self._lead > PROVISIONAL_SHED_S
 
     def _provisional_frames(self, live) -> list[dict]:
         """Frames after the last final one up to the audio heard, made on a fork of the
