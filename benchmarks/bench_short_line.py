@@ -1,4 +1,5 @@
-"""A short line from process start to written shot: `sync` of 3 s, `say` of one sentence, `--help`.
+"""A short line from process start to written shot: `sync` of 3 s, `say` of one sentence, `--help`,
+and the cost a line of `diviseme batch` syncing 100 such lines (the way thousands are run).
 
 The lines a game or a dubbing team has by the thousand are a few seconds long, so what
 counts is the whole process: start-up, imports, the decoder, the head and the USD writing.
@@ -23,6 +24,17 @@ AUDIO = REPO.parent / "shared" / "data" / "audio"
 ARCTIC_TEXT = "He turned sharply, and faced Gregson across the table."
 SENTENCE = "The gold ring fits only a pierced ear."
 RUNS = 7
+BATCH_LINES = 100
+
+
+def sync_manifest(folder: Path, wav: Path, lines: int = BATCH_LINES) -> Path:
+    """A batch manifest of ``lines`` rows, each the 3 s ARCTIC line and its transcript."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "line.txt").write_text(ARCTIC_TEXT + "\n")
+    rows = ["id,audio,transcript"] + [f"line_{n:03d},{wav},line.txt" for n in range(lines)]
+    manifest = folder / "manifest.csv"
+    manifest.write_text("\n".join(rows) + "\n")
+    return manifest
 
 
 def main(runs: int = RUNS) -> dict:
@@ -42,6 +54,17 @@ def main(runs: int = RUNS) -> dict:
         figures["sync_3s"] = measure([exe, "sync", str(wav), "--transcript", ARCTIC_TEXT, "-o",
                                       str(folder / "sync" / "shot.usda"), "-q"], runs)
         print(line("sync of arctic_a0009 (3.1 s)", figures["sync_3s"], "<= 0.45 s wall"))
+        manifest = sync_manifest(folder / "batch", wav)
+        for jobs in (1, 2):
+            f = measure([exe, "batch", str(manifest), "-o", str(folder / "batch" / "out"),
+                         "--jobs", str(jobs), "--force", "-q"], 3, warm=0)
+            for key in ("wall_s", "wall_min_s", "wall_max_s", "cpu_s"):
+                f[f"{key[:-2]}_per_line_s"] = f[key] / BATCH_LINES
+            figures[f"batch_{BATCH_LINES}_jobs{jobs}"] = f
+            print(line(f"batch sync of {BATCH_LINES} such lines, --jobs {jobs}", f)
+                  + f"; a line: wall {f['wall_per_line_s']:.3f} s "
+                    f"({f['wall_min_per_line_s']:.3f}-{f['wall_max_per_line_s']:.3f}), "
+                    f"CPU {f['cpu_per_line_s']:.3f} s")
     return figures
 
 

@@ -67,7 +67,7 @@ def move_to_closures(segments: list, levels: np.ndarray, stops=STOPS, pause=PAUS
     for k in speech:
         _, a, b = parts(segments[k])
         inside[int(a / FRAME_S):int(b / FRAME_S)] = True
-    threshold = float(np.median(levels[inside])) - SILENCE_BELOW_SPEECH_DB if inside.any() \
+    threshold = float(_median(levels[inside])) - SILENCE_BELOW_SPEECH_DB if inside.any() \
         else -np.inf
     out = list(segments)
     for k in range(1, len(out)):
@@ -80,3 +80,15 @@ def move_to_closures(segments: list, levels: np.ndarray, stops=STOPS, pause=PAUS
             out[k - 1] = moved(out[k - 1], end=new)
             out[k] = moved(out[k], start=new)
     return out
+
+
+def _median(values: np.ndarray):
+    """``np.median`` of a 1-D array, the same number: the middle one or the mean of the middle
+    two after a partition. numpy's own loads numpy.ma to check for NaN (about 15 ms of a short
+    line's start-up)."""
+    if np.isnan(values).any():
+        return np.nan
+    half = len(values) // 2
+    if len(values) % 2:
+        return np.mean(np.partition(values, half)[half:half + 1])
+    return np.mean(np.partition(values, [half - 1, half])[half - 1:half + 1])

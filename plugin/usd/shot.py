@@ -13,11 +13,13 @@ from pxr import Gf, Sdf, Usd
 from ..atomic import atomic_path
 from ..database import default_database
 from ..errors import DivisemeError, StageError, describe_os_error
+from ..memory import trim_heap
 from ..tracks import Tracks
 from .anim_layer import LAYER_SUFFIXES, build_anim_layer, export_to, set_timing
 from .asset_paths import relative_asset
 from .binding import bind_head, used_action_units
-from .framing import GATE_MM, camera_frame
+from .framing import GATE_MM
+from .head_facts import checked_usable, framed_camera
 from .layer_format import DEFAULT_LAYER_FORMAT, LAYER_FORMATS, anim_path_for
 from .mapping import Mapping
 from .open_stage import open_stage
@@ -29,7 +31,7 @@ from .placement import (
     copy_head,
     head_asset,
 )
-from .validate.gate import refuse_jawless, refuse_unusable
+from .validate.gate import refuse_jawless
 
 AUDIO_PRIM = "/World/Audio"
 CAMERA_PRIM = "/World/Camera"
@@ -209,7 +211,7 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
         shot_layer, taken = Sdf.Layer.CreateAnonymous("shot.usda"), []
     # one composed head serves the binding, the rest pose and the camera
     head_stage = open_stage(head_path)
-    refuse_unusable(head_stage, str(head_path))
+    checked_usable(head_stage, str(head_path))  # skipped when these files passed before
     head_prim_name = _head_root_name(head_stage, skel_root)
     character = character_path(prim_path, head_prim_name, taken)
     if layer_format not in LAYER_FORMATS:
@@ -311,10 +313,14 @@ def write_shot(tracks: Tracks, out_path: str | os.PathLike, *, head: str | os.Pa
                 _author_audio(shot_layer, relative_asset(audio_path, shot.parent),
                               tracks.start_frame, audio_prim)
         if camera and not shot_layer.GetPrimAtPath(CAMERA_PRIM):
-            frame = camera_frame(head_stage, str(binding.skel_root), binding.up_axis)
+            frame = framed_camera(head_stage, str(binding.skel_root), binding.up_axis)
             if frame is not None:
                 with Sdf.ChangeBlock():
                     _author_camera(shot_layer, frame)
+        # the head's stage (its meshes and the checks' arrays) goes back before the crate
+        # writer's own buffers come: an hour's peak is the layers alone, not both
+        del head_stage
+        trim_heap()
         _write_pair(((anim_layer, anim), (shot_layer, shot)))
     except BaseException:
         if copied is not None:

@@ -55,7 +55,8 @@ def jaw_joints(stage, binding) -> list[str]:
             weights.HasValue() else np.ones(len(idx))
         if len(w) != len(idx):
             continue  # diviseme:JointInfluences reports it
-        used = np.unique(idx[(w > 0) & (idx >= 0) & (idx < len(order))])
+        # a set, not np.unique: that loads numpy.ma, about 15 ms of a short line's start-up
+        used = set(idx[(w > 0) & (idx >= 0) & (idx < len(order))].tolist())
         found |= {order[i] for i in used if order[i] in joints and _is_jaw_name(order[i])}
     return sorted(found)
 
