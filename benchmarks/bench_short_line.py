@@ -10,6 +10,7 @@ much less sensitive to load) and peak resident memory.
 
 from __future__ import annotations
 
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -25,6 +26,21 @@ ARCTIC_TEXT = "He turned sharply, and faced Gregson across the table."
 SENTENCE = "The gold ring fits only a pierced ear."
 RUNS = 7
 BATCH_LINES = 100
+BATCH_RUNS = 3
+
+
+def merged(figures: list[dict]) -> dict:
+    """One measurement of several single runs: medians, spreads and the load around them."""
+    out = {"runs": len(figures)}
+    for name in ("wall", "cpu"):
+        values = [f[f"{name}_s"] for f in figures]
+        out.update({f"{name}_s": statistics.median(values), f"{name}_min_s": min(values),
+                    f"{name}_max_s": max(values)})
+    peaks = [f["peak_mib"] for f in figures]
+    out.update({"peak_mib": statistics.median(peaks), "peak_min_mib": min(peaks),
+                "peak_max_mib": max(peaks), "load_min": min(f["load_min"] for f in figures),
+                "load_max": max(f["load_max"] for f in figures)})
+    return out
 
 
 def sync_manifest(folder: Path, wav: Path, lines: int = BATCH_LINES) -> Path:
@@ -56,8 +72,10 @@ def main(runs: int = RUNS) -> dict:
         print(line("sync of arctic_a0009 (3.1 s)", figures["sync_3s"], "<= 0.45 s wall"))
         manifest = sync_manifest(folder / "batch", wav)
         for jobs in (1, 2):
-            f = measure([exe, "batch", str(manifest), "-o", str(folder / "batch" / "out"),
-                         "--jobs", str(jobs), "--force", "-q"], 3, warm=0)
+            # each run into a folder of its own: a batch skips the rows it built before
+            f = merged([measure([exe, "batch", str(manifest), "-o",
+                                 str(folder / "batch" / f"out-{jobs}-{n}"), "--jobs", str(jobs),
+                                 "-q"], 1, warm=0) for n in range(BATCH_RUNS)])
             for key in ("wall_s", "wall_min_s", "wall_max_s", "cpu_s"):
                 f[f"{key[:-2]}_per_line_s"] = f[key] / BATCH_LINES
             figures[f"batch_{BATCH_LINES}_jobs{jobs}"] = f
