@@ -43,6 +43,8 @@ def _identity(layer) -> str | None:
         return None
     if layer.anonymous:  # the stage's own empty session layer changes nothing
         return "" if layer.empty else None
+    if not layer.realPath:  # not a file of its own (a package's member, another resolver's)
+        return None
     try:
         real = os.path.realpath(layer.realPath)
         st = os.stat(real)
