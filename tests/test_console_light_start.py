@@ -70,3 +70,25 @@ def test_when_usd_loads_inside_a_command_then_its_warnings_are_still_held_back(t
     assert done.stderr.strip().splitlines() == [
         "diviseme check: USD reported 1 warning, the first: a warning from USD "
         "(--debug shows them all)"]
+
+
+def test_when_a_short_line_of_a_checked_head_is_synced_then_numpy_ma_is_not_loaded(tmp_path):
+    """numpy's median and unique load numpy.ma (some 15 ms of the line's start-up); the head's
+    checks may, the first time (usd/head_facts.py keeps that they passed)."""
+    from pathlib import Path
+
+    wav = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "audio" / "arctic_a0009.wav"
+    if not wav.is_file():
+        import pytest
+
+        pytest.skip(f"{wav} absent (../shared/data/SOURCES.md)")
+    code = ("from diviseme.console import main; "
+            f"code = main(['sync', {str(wav)!r}, '--transcript', "
+            "'He turned sharply, and faced Gregson across the table.', "
+            f"'-o', {str(tmp_path / 'shot.usda')!r}, '-q']); "
+            "print(code, 'numpy.ma' in sys.modules)")
+    for _ in range(2):  # the first run checks the head and keeps that it passed
+        done = subprocess.run([sys.executable, "-c", "import sys; " + code], capture_output=True,
+                              text=True, check=True)
+    assert done.stdout.split() == ["0", "False"]
+    assert (tmp_path / "shot.anim.usdc").is_file()
