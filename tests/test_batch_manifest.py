@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from fractions import Fraction
+from pathlib import Path
 
 import pytest
 
@@ -104,12 +105,19 @@ def test_when_a_column_is_missing_or_unknown_then_the_header_is_refused(inputs):
     assert "unknown column 'name'" in text and "unknown column 'methd'" in text
 
 
-def test_when_audio_lacks_a_transcript_then_the_row_is_refused(inputs):
+def test_when_audio_lacks_a_transcript_then_the_row_recognises_its_phones(inputs):
+    x, y = read_manifest(_write(inputs, "id,audio,transcript\nx,speech.wav,\n"
+                                        "y,speech.wav,speech.txt\n")).rows
+    assert x.kind == "audio" and "transcript" not in x.paths
+    source = x.settings().source
+    assert (source.kind, Path(source.path).name, source.text) == ("audio", "speech.wav", None)
+    assert y.settings().source.text == "hello"
+
+
+def test_when_an_audio_row_has_a_text_rows_column_then_it_is_refused(inputs):
     with pytest.raises(ManifestError) as caught:
         read_manifest(_write(inputs, "id,audio,voice\nx,speech.wav,en\n"))
-    problems = caught.value.problems
-    assert any("audio needs a transcript" in p for p in problems)
-    assert any("voice is only used with text rows" in p for p in problems)
+    assert any("voice is only used with text rows" in p for p in caught.value.problems)
 
 
 def test_when_values_look_like_code_then_they_stay_text(inputs, tmp_path):

@@ -158,3 +158,39 @@ def test_when_sample_manifest_runs_then_every_input_kind_builds_the_same_twice(t
     assert "startTimeCode = 1\n" in (out / "fish_and_chips" / "shot.usda").read_text()
     assert run_batch(manifest, tmp_path / "b" / "out", Options(validate=True), jobs=1).failed == 0
     assert tree(out) == tree(tmp_path / "b" / "out")
+
+
+def test_when_audio_rows_have_no_transcript_then_speech_is_recognised_and_noise_refused(
+        tmp_path, shared_data, head):
+    """A real recording without a transcript syncs as ``diviseme sync TAKE.wav`` does, layer
+    for layer; white noise beside it fails its own row with sync's refusal and writes nothing."""
+    pytest.importorskip("pocketsphinx")
+    import numpy as np
+
+    from diviseme.speech.audio import write_wav
+
+    take = shared_data / "audio" / "arctic_a0009.wav"
+    noise = tmp_path / "noise.wav"
+    write_wav(noise, (0.1 * np.random.default_rng(3).standard_normal(48000)).astype(np.float32),
+              16000, bits=16)
+    manifest = tmp_path / "manifest.csv"
+    manifest.write_text(f"id,audio,head\ntake,{take},{head}\nnoise,{noise},{head}\n")
+    out = tmp_path / "out"
+    report = run_batch(read_manifest(manifest), out, jobs=1)
+    rows = {r["id"]: r for r in report.rows}
+    assert rows["take"]["status"] == "ok", rows["take"]
+    assert rows["noise"]["status"] == "failed"
+    assert "does not sound like speech" in rows["noise"]["error"], rows["noise"]["error"]
+    assert not (out / "noise").exists()
+    assert (out / "take" / "audio.wav").read_bytes() == take.read_bytes()
+    shot = tmp_path / "cli" / "shot.usda"
+    assert cli(["sync", str(take), "--head", str(head), "-o", str(shot), "-q"]) == 0
+
+    def animation(path):  # the layer less its provenance (where the audio was read from)
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+        layer.customLayerData = {}
+        return layer.ExportToString()
+
+    layer = animation(out / "take" / "shot.anim.usdc")
+    assert "blendShapeWeights.timeSamples" in layer
+    assert layer == animation(tmp_path / "cli" / "shot.anim.usdc")

@@ -131,8 +131,9 @@ class Row:
         if self.kind == "text":
             source = {"audio_rate": "native", **source, "kind": "text", "text": v["text"]}
         elif self.kind == "audio":
-            source.update(kind="audio", path=v["audio"],
-                          text=self.paths["transcript"].read_text(encoding="utf-8"))
+            source.update(kind="audio", path=v["audio"])
+            if "transcript" in self.paths:  # without one the phones are recognised
+                source["text"] = self.paths["transcript"].read_text(encoding="utf-8")
         else:
             source.update(kind="phonemes", path=v["phonemes"])
         flat = {k: value for k, value in v.items()
@@ -345,8 +346,6 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
         problems.append(f"{where}: no input; give one of text, audio + transcript, phonemes")
     elif kind is None:
         problems.append(f"{where}: more than one input ({', '.join(kinds)}); give one a row")
-    if kind == "audio" and "transcript" not in values:
-        problems.append(f"{where}: audio needs a transcript (a text file of what is said)")
     for column, needs in ONLY_FOR.items():
         if column in values and kind is not None and kind != needs:
             problems.append(f"{where}: {column} is only used with {needs} rows")
