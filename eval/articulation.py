@@ -93,6 +93,28 @@ def _boundaries(reference, result) -> dict:
     return out
 
 
+def _segmentation(reference, result) -> dict:
+    """Reference boundaries with any recognised boundary within 50 ms, whatever the labels:
+    the boundary share pairs phones by label, so a wrong label loses boundaries that were
+    found. A diagnostic beside the boundary share, not judged."""
+    from diviseme.phonemes import PAUSE
+
+    ours = sorted({t for p in result.utterance.phones if p.symbol != PAUSE
+                   for t in (p.start, p.end)})
+    theirs = sorted({round(t, 4) for p in reference.phones if p.symbol != PAUSE
+                     for t in (p.start, p.end)})
+    import bisect
+
+    def near(t):
+        k = bisect.bisect_left(ours, t)
+        return min((abs(ours[i] - t) for i in (k - 1, k) if 0 <= i < len(ours)),
+                   default=float("inf")) <= 0.05 + 1e-9
+
+    hits = sum(near(t) for t in theirs)
+    return {"hits": hits, "boundaries": len(theirs),
+            "share": round(hits / max(len(theirs), 1), 4)}
+
+
 def _judge(tracks, phones, head: Path, folder: Path):
     from diviseme.measure.check import judge
     from diviseme.measure.mouth import measure_stage
@@ -105,6 +127,27 @@ def _judge(tracks, phones, head: Path, folder: Path):
     frames = [f for f in frames if f <= tracks.end_frame]
     m = measure_stage(shot, frames=frames)
     return judge(m, phones=phones, table=None)
+
+
+def _closed_at(tracks, phones, head: Path, folder: Path) -> dict:
+    """How many of ``phones`` show the mouth closed (the bilabial aperture range) at the
+    frame nearest their centre: every phone is judged as if it were /p/."""
+    from diviseme.measure.check import Phone
+
+    as_p = [Phone("p", p.start, p.end, 1) for p in phones]
+    judged = [j for j in _judge(tracks, as_p, head, folder)
+              if j.class_name == "bilabial" and j.rule == "range"]
+    return {"judged": len(judged), "closed": sum(j.ok for j in judged)}
+
+
+def _other_consonants(reference):
+    """The reference's consonants made away from the lips: not /p b m/, nor the
+    labiodentals /f v/, whose lower lip rightly nears the teeth."""
+    from diviseme.phonemes import default_phoneme_set
+
+    kinds = default_phoneme_set()
+    return [p for p in reference.phones if p.symbol in kinds
+            and kinds.kind(p.symbol) == "consonant" and p.symbol not in ("p", "b", "m", "f", "v")]
 
 
 def _rows(source: str, fps, judged) -> list[dict]:
@@ -144,11 +187,14 @@ def evaluate(head: Path, work: Path) -> dict:
         entry = {"name": rec["name"], "reference": rec["aligner"],
                  "boundaries": _boundaries(reference, result),
                  "confidence": round(result.confidence, 3),
-                 "phones_judged": len(phones), "phones_differing": differ}
+                 "phones_judged": len(phones), "phones_differing": differ,
+                 "false_closures": {}}
         for fps in FPS_REAL:
             tracks = generate(result.utterance, fps=fps)
             folder = work / f"{rec['name']}-{fps}"
             report["rows"] += _rows(rec["name"], fps, _judge(tracks, phones, head, folder))
+            entry["false_closures"][str(fps)] = _closed_at(
+                tracks, _other_consonants(reference), head, work / f"{rec['name']}-false-{fps}")
         entry["seconds"] = round(time.perf_counter() - t0, 2)
         report["recordings"].append(entry)
     for path in NO_AUDIO:
@@ -188,13 +234,17 @@ def audio_only(rec: dict, head: Path, work: Path) -> dict:
                  if p.symbol in ("p", "b", "m")]
     entry = {"name": rec["name"], "reference": rec["aligner"],
              "boundaries": _boundaries(reference, result),
-             "confidence": round(result.confidence, 3), "bilabials": {}}
+             "segmentation_within_50ms": _segmentation(reference, result),
+             "confidence": round(result.confidence, 3), "bilabials": {},
+             "false_closures": {}}
     for fps in FPS_REAL:
         tracks = generate(result.utterance, fps=fps)
         judged = [j for j in _judge(tracks, bilabials, head, work / f"{rec['name']}-audio-{fps}")
                   if j.class_name == "bilabial" and j.rule == "range"]
         entry["bilabials"][str(fps)] = {"judged": len(judged),
                                         "closed": sum(j.ok for j in judged)}
+        entry["false_closures"][str(fps)] = _closed_at(
+            tracks, _other_consonants(reference), head, work / f"{rec['name']}-audio-false-{fps}")
     entry["seconds"] = round(time.perf_counter() - t0, 2)
     return entry
 
@@ -223,6 +273,12 @@ def apply_targets(report: dict) -> bool:
                        entry["boundaries"]["within_50ms"]["share"] >= aim["within_50ms"])
         ok &= entry["ok"]
     return ok
+
+
+def _count(c: dict) -> str:
+    if not c:
+        return "-"
+    return f"{c['closed']}/{c['judged']} ({100 * c['closed'] / max(c['judged'], 1):.0f} %)"
 
 
 def print_table(report: dict, out=sys.stdout) -> None:
@@ -254,15 +310,28 @@ def print_table(report: dict, out=sys.stdout) -> None:
             w50 = entry["boundaries"]["within_50ms"]
             t50 = transcript.get(entry["name"], {}).get("boundaries", {}).get("within_50ms", {})
             judged = entry["name"] in aim["recordings"]
+            fa = entry.get("false_closures", {}).get(fps, {})
+            ft = transcript.get(entry["name"], {}).get("false_closures", {}).get(fps, {})
             print(f"  {entry['name']:<16} {fps} fps  audio only: bilabials closed "
                   f"{b['closed']}/{b['judged']} ({100 * b['closed'] / max(b['judged'], 1):.0f} %), "
+                  f"false closures {_count(fa)}, "
                   f"boundaries within 50 ms {w50['hits']}/{w50['boundaries']} "
-                  f"({100 * w50['hits'] / max(w50['boundaries'], 1):.1f} %), confidence {entry['confidence']:.2f}  |  "
-                  f"with the transcript: bilabials {text}, boundaries "
-                  f"{100 * t50.get('share', float('nan')):.1f} %"
+                  f"({100 * w50['hits'] / max(w50['boundaries'], 1):.1f} %), confidence {entry['confidence']:.2f}"
                   + (f"  |  target {100 * aim['bilabial_closed']:.0f} % / "
                      f"{100 * aim['within_50ms']:.0f} % {'' if entry.get('ok') else 'MISSED'}"
                      if judged else ""), file=out)
+            print(f"  {'':<16} {'':>6}  with the transcript: bilabials {text}, false closures "
+                  f"{_count(ft)}, boundaries {100 * t50.get('share', float('nan')):.1f} %",
+                  file=out)
+    for entry in report.get("audio_only", []):
+        seg = entry.get("segmentation_within_50ms")
+        if seg:
+            print(f"  {entry['name']:<16} audio only, whatever the labels: {seg['hits']}/"
+                  f"{seg['boundaries']} ({100 * seg['share']:.1f} %) of the reference's "
+                  "boundaries have a recognised boundary within 50 ms (diagnostic)", file=out)
+    print("  false closures: the mouth closed (aperture within the bilabial range) at the centre "
+          "of a reference consonant other than p b m f v", file=out)
+    print(f"  tuned on: {aim['tuned_on']}", file=out)
     print(f"  Rhubarb Lip Sync (published, comparable speech): {aim['rhubarb']}", file=out)
     print("\narticulation at the frame nearest each phone centre (reference phones for "
           "recordings, eSpeak NG's for say):", file=out)
