@@ -343,7 +343,7 @@ def _check_row(number: int, where: str, raw: dict, defaults: dict, folder: Path,
     if "phonemes" in kinds and "audio" in kinds:
         kind = "phonemes"  # audio beside a phoneme file is only carried into the shot
     elif not kinds:
-        problems.append(f"{where}: no input; give one of text, audio + transcript, phonemes")
+        problems.append(f"{where}: no input; give one of text, audio (a transcript beside it is optional), phonemes")
     elif kind is None:
         problems.append(f"{where}: more than one input ({', '.join(kinds)}); give one a row")
     for column, needs in ONLY_FOR.items():
