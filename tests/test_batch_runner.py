@@ -52,6 +52,23 @@ def test_when_nothing_changed_then_every_row_is_skipped(tmp_path, manifest):
     assert tree(out) == before
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_when_forced_then_current_rows_are_built_again(tmp_path, manifest, jobs):
+    out = tmp_path / "out"
+    run_batch(read_manifest(manifest), out, jobs=1)
+    before = {n: (out / f"line_{n:04d}" / "shot.anim.usdc").stat().st_ino for n in range(5)}
+    report = run_batch(read_manifest(manifest), out, jobs=jobs, force=True)
+    assert report.count("ok") == 5 and report.count("skipped") == 0
+    for n in range(5):
+        layer = out / f"line_{n:04d}" / "shot.anim.usdc"
+        # a fresh folder was swapped in: a new file, with the same bytes as a clean build
+        assert layer.stat().st_ino != before[n]
+    clean = tmp_path / "clean"
+    run_batch(read_manifest(manifest), clean, jobs=1)
+    assert ((out / "line_0002" / "shot.anim.usdc").read_bytes()
+            == (clean / "line_0002" / "shot.anim.usdc").read_bytes())
+
+
 def test_when_one_input_changes_then_only_its_row_is_rebuilt(tmp_path, manifest):
     out = tmp_path / "out"
     run_batch(read_manifest(manifest), out, jobs=1)

@@ -129,28 +129,29 @@ def why_stale(folder: Path, gen_hash: str, options: Options) -> str | None:
     return None
 
 
-def build_row(row: Row, outdir: Path, options: Options, gen_hash: str) -> dict:
-    """Build what the row lacks (layers, then renders), each part swapped in whole; never raises."""
+def build_row(row: Row, outdir: Path, options: Options, gen_hash: str, force: bool = False) -> dict:
+    """Build what the row lacks (layers, then renders), or all of it when forced, each part
+    swapped in whole; never raises."""
     started = time.perf_counter()
     result = {"id": row.id, "row": row.number, "kind": row.kind, "status": "ok", "error": None,
               "worker": os.getpid(), "frames": None}
     final = outdir / row.id
     with held_diagnostics():  # USD's own lines would swamp the log; the row's error says why
-        _build(row, outdir, final, options, gen_hash, result)
+        _build(row, outdir, final, options, gen_hash, result, force)
     result["seconds"] = round(time.perf_counter() - started, 4)
     return result
 
 
 def _build(row: Row, outdir: Path, final: Path, options: Options, gen_hash: str,
-           result: dict) -> None:
+           result: dict, force: bool = False) -> None:
     try:
         _check_row_folder(outdir, final)
         _clear_leftovers(outdir, row.id)
         record = read_record(final)
-        if why_stale(final, gen_hash, replace(options, render=False)) is not None:
+        if force or why_stale(final, gen_hash, replace(options, render=False)) is not None:
             record = _generate(row, outdir, final, options, gen_hash)
         wanted = render_hash(gen_hash, options)
-        if wanted is not None and record.get("render") != wanted:
+        if wanted is not None and (force or record.get("render") != wanted):
             record = _render(final, options, record, wanted)
         result["frames"] = record["frames"]
     except Exception as exc:  # one failing row never stops the others

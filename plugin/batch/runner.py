@@ -39,6 +39,10 @@ class Job:
     def runs(self) -> bool:
         return self.reason is not None
 
+    @property
+    def forced(self) -> bool:
+        return self.reason == "forced"
+
 
 @dataclass
 class Report:
@@ -141,7 +145,7 @@ def _run_locked(manifest: Manifest, outdir: Path, options: Options, jobs: int | 
                 interrupts.check()
                 abandoned[:] = [job.row.id]
                 with interrupts.on_stop_at_once(lambda job=job: _abandon(outdir, [job.row.id])):
-                    result = build_row(job.row, outdir, options, job.hash)
+                    result = build_row(job.row, outdir, options, job.hash, job.forced)
                 abandoned.clear()
                 done(result)
         else:
@@ -196,7 +200,8 @@ def _run_pool(to_run: list[Job], outdir: Path, options: Options, workers: int, d
         broken: list[Job] = []
         with ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=context,
                                  initializer=_init_worker) as pool:
-            futures = {pool.submit(build_row, j.row, outdir, options, j.hash): j for j in pending}
+            futures = {pool.submit(build_row, j.row, outdir, options, j.hash, j.forced): j
+                       for j in pending}
             ids = [j.row.id for j in pending]
 
             def stop_workers(pool=pool, ids=ids):
