@@ -52,6 +52,23 @@ def test_when_nothing_changed_then_every_row_is_skipped(tmp_path, manifest):
     assert tree(out) == before
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_when_forced_then_current_rows_are_built_again(tmp_path, manifest, jobs):
+    out = tmp_path / "out"
+    run_batch(read_manifest(manifest), out, jobs=1)
+    before = {n: (out / f"line_{n:04d}" / "shot.anim.usdc").stat().st_ino for n in range(5)}
+    report = run_batch(read_manifest(manifest), out, jobs=jobs, force=True)
+    assert report.count("ok") == 5 and report.count("skipped") == 0
+    for n in range(5):
+        layer = out / f"line_{n:04d}" / "shot.anim.usdc"
+        # a fresh folder was swapped in: a new file, with the same bytes as a clean build
+        assert layer.stat().st_ino != before[n]
+    clean = tmp_path / "clean"
+    run_batch(read_manifest(manifest), clean, jobs=1)
+    assert ((out / "line_0002" / "shot.anim.usdc").read_bytes()
+            == (clean / "line_0002" / "shot.anim.usdc").read_bytes())
+
+
 def test_when_one_input_changes_then_only_its_row_is_rebuilt(tmp_path, manifest):
     out = tmp_path / "out"
     run_batch(read_manifest(manifest), out, jobs=1)
@@ -158,3 +175,39 @@ def test_when_sample_manifest_runs_then_every_input_kind_builds_the_same_twice(t
     assert "startTimeCode = 1\n" in (out / "fish_and_chips" / "shot.usda").read_text()
     assert run_batch(manifest, tmp_path / "b" / "out", Options(validate=True), jobs=1).failed == 0
     assert tree(out) == tree(tmp_path / "b" / "out")
+
+
+def test_when_audio_rows_have_no_transcript_then_speech_is_recognised_and_noise_refused(
+        tmp_path, shared_data, head):
+    """A real recording without a transcript syncs as ``diviseme sync TAKE.wav`` does, layer
+    for layer; white noise beside it fails its own row with sync's refusal and writes nothing."""
+    pytest.importorskip("pocketsphinx")
+    import numpy as np
+
+    from diviseme.speech.audio import write_wav
+
+    take = shared_data / "audio" / "arctic_a0009.wav"
+    noise = tmp_path / "noise.wav"
+    write_wav(noise, (0.1 * np.random.default_rng(3).standard_normal(48000)).astype(np.float32),
+              16000, bits=16)
+    manifest = tmp_path / "manifest.csv"
+    manifest.write_text(f"id,audio,head\ntake,{take},{head}\nnoise,{noise},{head}\n")
+    out = tmp_path / "out"
+    report = run_batch(read_manifest(manifest), out, jobs=1)
+    rows = {r["id"]: r for r in report.rows}
+    assert rows["take"]["status"] == "ok", rows["take"]
+    assert rows["noise"]["status"] == "failed"
+    assert "does not sound like speech" in rows["noise"]["error"], rows["noise"]["error"]
+    assert not (out / "noise").exists()
+    assert (out / "take" / "audio.wav").read_bytes() == take.read_bytes()
+    shot = tmp_path / "cli" / "shot.usda"
+    assert cli(["sync", str(take), "--head", str(head), "-o", str(shot), "-q"]) == 0
+
+    def animation(path):  # the layer less its provenance (where the audio was read from)
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+        layer.customLayerData = {}
+        return layer.ExportToString()
+
+    layer = animation(out / "take" / "shot.anim.usdc")
+    assert "blendShapeWeights.timeSamples" in layer
+    assert layer == animation(tmp_path / "cli" / "shot.anim.usdc")
