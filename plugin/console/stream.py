@@ -1,7 +1,8 @@
 """Lip sync as JSON lines: phoneme messages on stdin, frame messages on stdout as they become final.
 
 Reads one client message a line (data/stream-protocol.schema.json, diviseme.StreamProtocol.1:
-phonemes, text, end, reset) and writes the server's messages a line each (ready, frame,
+phonemes, text, listen and pcm (live audio as base64), end, reset), or with --microphone
+listens to an input device, and writes the server's messages a line each (ready, frame,
 audio, error, end), flushing as every frame becomes final (for a text line, as eSpeak NG's
 synthesis makes each audio chunk), so it can sit in a pipe behind a speech engine. The frames are those `diviseme generate` writes for the same utterance,
 bit for bit. A message that cannot be used gets an error line naming its field and the
