@@ -40,6 +40,12 @@ class Settings:
     colorspace: str | None = None  # colorspaces.json's name; None: its default, lin_rec709
     conform: str = "expandAperture"  # UsdRenderSettings' aspectRatioConformPolicy
     threads: int | None = None  # Dr.Jit worker threads; None: every core (render-review.md)
+    aov_spp: int | None = None  # the depth, normal and albedo layers' samples; None: spp
+
+    @property
+    def layer_spp(self) -> int:
+        """Samples per pixel of the depth, normal and albedo layers (at most ``spp``)."""
+        return min(self.spp, self.aov_spp) if self.aov_spp else self.spp
 
 
 @dataclass
@@ -170,17 +176,20 @@ class FrameRenderer:
 
         self.shot.pose(frame, rest=rest)
         interrupts.check()  # Mitsuba clears a cancel at the start of a frame: look first
+        shot, seed = self.shot, self.settings.seed
         with _thread_count(self.settings.threads if self.jit else None):
-            img = np.array(mi.render(self.shot.scene, seed=self.settings.seed,
-                                     spp=self.settings.spp), dtype=np.float32)
-        if self.shot.scene.integrator().should_stop():
-            # Mitsuba saw a Ctrl-C during the frame and stopped it part-way: never write it
-            raise Interrupted(interrupts.requested() or signal.SIGINT)
+            beauty = np.array(mi.render(shot.scene, seed=seed, spp=self.settings.spp),
+                              dtype=np.float32)
+            self._check_stopped()
+            interrupts.check()  # a stop asked for between the two renders
+            aov = np.array(mi.render(shot.scene, integrator=shot.aov_integrator, seed=seed,
+                                     spp=self.settings.layer_spp), dtype=np.float32)
+            self._check_stopped()
         stats = KernelStats.collect(self.jit)
-        # Channels: R G B A, then the aov integrator's depth, normal XYZ, albedo RGB.
-        layers = {"RGBA": img[:, :, 0:4], "depth": _depth_to_z(img[:, :, 4], self.shot.view.fov_x_deg,
-                                     self.shot.view.near),
-                  "normal": img[:, :, 5:8], "albedo": img[:, :, 8:11]}
+        # The beauty's R G B A; the aov integrator's depth, normal XYZ, albedo RGB.
+        layers = {"RGBA": beauty[:, :, 0:4],
+                  "depth": _depth_to_z(aov[:, :, 0], shot.view.fov_x_deg, shot.view.near),
+                  "normal": aov[:, :, 1:4], "albedo": aov[:, :, 4:7]}
         if self.denoiser is not None:
             from .denoise import denoise_layers
 
@@ -194,9 +203,16 @@ class FrameRenderer:
                 layers[name] = converted
         return layers, stats
 
+    def _check_stopped(self) -> None:
+        """Mitsuba saw a Ctrl-C during the frame and stopped it part-way: never write it."""
+        if (self.shot.scene.integrator().should_stop()
+                or self.shot.aov_integrator.should_stop()):
+            raise Interrupted(interrupts.requested() or signal.SIGINT)
+
     def cancel(self) -> None:
         """Stop the frame being rendered part-way (from another thread; it is then abandoned)."""
         self.shot.scene.integrator().cancel()
+        self.shot.aov_integrator.cancel()
 
     def metadata(self, frame: float, stats: KernelStats, seconds: float) -> dict:
         shot = self.shot
@@ -204,7 +220,8 @@ class FrameRenderer:
             **self.standard,
             "stage": str(shot.path), "shot": shot.name, "frame": int(frame),
             "timeCode": float(frame), "framesPerSecond": shot.fps, "fps": format_fps(shot.fps),
-            "variant": self.choice.variant, "spp": self.settings.spp, "seed": self.settings.seed,
+            "variant": self.choice.variant, "spp": self.settings.spp,
+            "aovSpp": self.settings.layer_spp, "seed": self.settings.seed,
             "threads": self.settings.threads or 0,  # 0: every core
             "denoised": self.denoiser is not None,
             "camera": shot.view.source, "lights": shot.light_source,

@@ -24,7 +24,7 @@ from .geometry import RenderMesh, read_mesh_cached, renderable_meshes
 from .lights import rig_emitters, usd_emitters
 from .materials import CAVITY_ATTRIBUTE, MaterialLibrary, with_cavity
 
-#: the aov integrator's extra channels, in this order after R, G, B, A
+#: the aov integrator's channels, in this order (the beauty's R, G, B, A come apart)
 AOVS = "depth:depth,normal:sh_normal,albedo:albedo"
 
 
@@ -162,8 +162,11 @@ class ShotScene:
         masked = False
         # the path tracer shadows the lights itself: only part of the term is left to apply
         cavity_exponent = float(cavity_parameters()["render_exponents"]["mitsuba"])
+        # The beauty's integrator alone; the AOVs are a second, cheaper render of the same
+        # scene (aov_integrator): Mitsuba's aov integrator wrapped around the path tracer
+        # launches two full-size kernels that together cost 1.6x the two renders apart.
         scene: dict = {"type": "scene", "integrator": {
-            "type": "aov", "aovs": AOVS, "image": {"type": "path", "max_depth": 6, "hide_emitters": True}}}
+            "type": "path", "max_depth": 6, "hide_emitters": True}}
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         self._mi_meshes = {}
         self._last: dict[str, np.ndarray] = {}  # points last sent to Mitsuba, by mesh key
@@ -199,7 +202,7 @@ class ShotScene:
         if masked:
             # the path tracer's shadow rays stop at any surface; volpath's pass through the
             # null part of a mask, so a clear cornea or a cut-out card casts no shadow
-            scene["integrator"]["image"]["type"] = "volpath"
+            scene["integrator"]["type"] = "volpath"
         cam = find_camera(stage, camera)
         if cam is None:
             lo, hi = self._subject_bounds(t0, lo, hi)
@@ -218,6 +221,8 @@ class ShotScene:
             self.scene = mi.load_dict(scene)
         except RuntimeError as exc:
             raise RenderError(f"Mitsuba could not build the scene: {exc}", str(self.path)) from None
+        self.aov_dict = {"type": "aov", "aovs": AOVS}
+        self.aov_integrator = mi.load_dict(self.aov_dict)
         self.params = mi.traverse(self.scene)
         self._float = type(self.params[f"{self.items[0].key}.vertex_positions"])
 

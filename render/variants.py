@@ -3,7 +3,7 @@
 Dr.Jit 1.5's LLVM back-end aborts the whole process (not an exception) with LLVM 14-16, and
 only on the kernels a render compiles (a one-line kernel runs), so a back-end is only ever
 tried first in a throw-away interpreter that renders a tiny scene of the kind a shot makes:
-the aov and path integrators, a principled two-sided BSDF, an area light and a triangle
+the path integrator and the aov one, a principled two-sided BSDF, an area light and a triangle
 mesh. The verdict is cached per LLVM library (its path, size and modification time) in
 the user's cache folder (render/llvm_cache.py). When the library Dr.Jit would load by
 default is too old but a newer one is installed, ``DRJIT_LIBLLVM_PATH`` is pointed at the
@@ -51,8 +51,7 @@ p.update()
 T = mi.ScalarTransform4f
 scene = mi.load_dict({
     'type': 'scene',
-    'integrator': {'type': 'aov', 'aovs': sys.argv[2],
-                   'image': {'type': 'path', 'max_depth': 6, 'hide_emitters': True}},
+    'integrator': {'type': 'path', 'max_depth': 6, 'hide_emitters': True},
     'sensor': {'type': 'perspective', 'fov': 40,
                'to_world': T().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
                'film': {'type': 'hdrfilm', 'width': 8, 'height': 8, 'pixel_format': 'rgba',
@@ -65,7 +64,10 @@ scene = mi.load_dict({
 })
 import numpy as np
 img = np.array(mi.render(scene, spp=2))
-assert img.shape == (8, 8, 11) and np.isfinite(img).all() and img[..., :3].max() > 0, img.shape
+aovs = np.array(mi.render(scene, spp=2, integrator=mi.load_dict({'type': 'aov',
+                                                                'aovs': sys.argv[2]})))
+assert img.shape == (8, 8, 4) and np.isfinite(img).all() and img[..., :3].max() > 0, img.shape
+assert aovs.shape == (8, 8, 7) and np.isfinite(aovs).all(), aovs.shape
 print('ok')
 """
 
