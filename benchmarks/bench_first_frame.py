@@ -30,32 +30,31 @@ REPO = Path(__file__).resolve().parent.parent
 #: the phases of a first frame, timed in a child process (printed as JSON)
 _PHASES = r"""
 import json, sys, time
-t0 = time.perf_counter(); marks = {}
-def mark(name, since=[t0]):
+t0 = time.perf_counter(); marks = {}; since = [t0]
+def mark(name):
     now = time.perf_counter(); marks[name] = round(now - since[0], 3); since[0] = now
 from pathlib import Path
-from diviseme.pipeline.render import RenderSettings
 from diviseme.render import exr
 from diviseme.render.frames import FrameRenderer, Settings
-from diviseme.render.quality import sample_settings
+from diviseme.render.quality import render_settings
 from diviseme.render.scene import open_stage
 from diviseme.render.variants import choose
 mark("imports")
 stage = open_stage(sys.argv[1]); mark("open the stage")
 choice = choose(None); mark("choose the variant")
 w, h = (int(v) for v in sys.argv[2].split("x"))
-spp, denoise = sample_settings(None, None, None)
-r = FrameRenderer(sys.argv[1], Settings(w, h, spp, denoise=denoise), choice, stage=stage)
+r = FrameRenderer(sys.argv[1], Settings(w, h, **render_settings(None, None, None)), choice,
+                  stage=stage)
 mark("build the scene")
-import mitsuba as mi, numpy as np
 frame = int(r.shot.start)
-r.shot.pose(frame); mark("pose")
-img = np.array(mi.render(r.shot.scene, seed=0, spp=spp), dtype=np.float32)
-mark("render (Mitsuba)")
-layers = {"RGBA": img[..., 0:4], "depth": img[..., 4], "normal": img[..., 5:8],
-          "albedo": img[..., 8:11]}
-from diviseme.render.denoise import denoise_layers
-layers = denoise_layers(layers, r.denoiser); mark("denoise")
+layers, stats = r.render(frame)
+parts = dict(r.seconds, denoise=r.denoise_seconds)
+mark("frame")
+frame_s = marks.pop("frame")
+for name, key in (("pose", "pose"), ("render (Mitsuba, beauty)", "beauty"),
+                  ("render (Mitsuba, depth/normal/albedo)", "layers"), ("denoise", "denoise")):
+    marks[name] = round(parts[key], 3)
+marks["read back, colour space"] = round(frame_s - sum(parts.values()), 3)
 from diviseme.render.frames import KernelStats
 exr.write_frame(Path(sys.argv[3]), layers, r.metadata(frame, KernelStats(), 0.0))
 mark("write the EXR")

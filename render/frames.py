@@ -29,18 +29,30 @@ from .variants import Choice, activate
 
 @dataclass
 class Settings:
+    """One render's settings; ``spp`` and ``denoise`` left at None are the review preset's
+    (render/quality.json), as the command's defaults are; ``spp`` given alone is undenoised."""
+
     width: int = 640
     height: int = 480
-    spp: int = 64
+    spp: int | None = None
     seed: int = 0
     compression: str = "zip"
     camera: str | None = None
-    denoise: bool = False
+    denoise: bool | None = None
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's ``raw`` layer
     colorspace: str | None = None  # colorspaces.json's name; None: its default, lin_rec709
     conform: str = "expandAperture"  # UsdRenderSettings' aspectRatioConformPolicy
     threads: int | None = None  # Dr.Jit worker threads; None: every core (render-review.md)
     aov_spp: int | None = None  # the depth, normal and albedo layers' samples; None: spp
+
+    def __post_init__(self):
+        if self.spp is None or self.denoise is None:
+            from .quality import render_settings
+
+            preset = render_settings(None, self.spp, self.denoise)
+            if self.aov_spp is None:
+                self.aov_spp = preset["aov_spp"]
+            self.spp, self.denoise = preset["spp"], preset["denoise"]
 
     @property
     def layer_spp(self) -> int:
@@ -170,21 +182,26 @@ class FrameRenderer:
                                        self.shot.scene.sensors()[0])
         self.build_seconds = time.perf_counter() - t
         self.denoise_seconds = 0.0  # of the last frame
+        self.seconds: dict[str, float] = {}  # the last frame's phases: pose, beauty, layers
 
     def render(self, frame: float, rest: bool = False) -> tuple[dict, KernelStats]:
         import mitsuba as mi
 
+        t = time.perf_counter()
         self.shot.pose(frame, rest=rest)
         interrupts.check()  # Mitsuba clears a cancel at the start of a frame: look first
         shot, seed = self.shot, self.settings.seed
         with _thread_count(self.settings.threads if self.jit else None):
+            t1 = time.perf_counter()
             beauty = np.array(mi.render(shot.scene, seed=seed, spp=self.settings.spp),
                               dtype=np.float32)
             self._check_stopped()
             interrupts.check()  # a stop asked for between the two renders
+            t2 = time.perf_counter()
             aov = np.array(mi.render(shot.scene, integrator=shot.aov_integrator, seed=seed,
                                      spp=self.settings.layer_spp), dtype=np.float32)
             self._check_stopped()
+        self.seconds = {"pose": t1 - t, "beauty": t2 - t1, "layers": time.perf_counter() - t2}
         stats = KernelStats.collect(self.jit)
         # The beauty's R G B A; the aov integrator's depth, normal XYZ, albedo RGB.
         layers = {"RGBA": beauty[:, :, 0:4],

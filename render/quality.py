@@ -30,6 +30,7 @@ class Preset:
     denoise: bool
     min_ssim: float | None  # what the preset is held to; None: no promise (draft)
     purpose: str
+    aov_spp: int | None = None  # the depth, normal and albedo layers' samples; None: spp
 
 
 @cache
@@ -51,7 +52,12 @@ def presets(path: str | Path = PRESETS_PATH) -> dict[str, Preset]:
         if target is not None and not (isinstance(target, float) and 0.0 < target <= 1.0):
             raise DatabaseError(f"min_ssim must be a number in (0, 1] or null, not {target!r}",
                                 where)
-        out[name] = Preset(name, spp, denoise, target, str(entry.get("purpose", "")))
+        aov_spp = entry.get("aov_spp")
+        if aov_spp is not None and (not isinstance(aov_spp, int) or isinstance(aov_spp, bool)
+                                    or not 1 <= aov_spp <= spp):
+            raise DatabaseError(f"aov_spp must be null or an integer in 1..spp ({spp}), not "
+                                f"{aov_spp!r}", where)
+        out[name] = Preset(name, spp, denoise, target, str(entry.get("purpose", "")), aov_spp)
     return out
 
 
@@ -81,6 +87,18 @@ def sample_settings(quality: str | None, spp: int | None,
         return (64 if spp is None else spp), bool(denoise)
     preset = resolve(quality)
     return (preset.spp if spp is None else spp), (preset.denoise if denoise is None else denoise)
+
+
+def render_settings(quality: str | None, spp: int | None, denoise: bool | None) -> dict:
+    """:func:`sample_settings` as the render settings' ``spp``, ``denoise`` and ``aov_spp``
+    (the preset's samples for the depth, normal and albedo layers, which a denoised frame
+    uses as the denoiser's guides; None: as many as the beauty's)."""
+    spp_, denoise_ = sample_settings(quality, spp, denoise)
+    if quality is None and spp is None and denoise is None:
+        quality = DEFAULT
+    preset = presets().get(quality) if quality not in (None, "none") else None
+    aov_spp = preset.aov_spp if preset is not None and denoise_ else None
+    return {"spp": spp_, "denoise": denoise_, "aov_spp": aov_spp}
 
 
 GUIDES = ("noisy", "clean", "prefiltered")

@@ -60,7 +60,8 @@ class Options:
         from ..render.quality import sample_settings
 
         spp, denoise = sample_settings(self.quality, self.spp, None)
-        return RenderSettings(*size, spp=spp, denoise=denoise, threads=self.threads)
+        return RenderSettings(*size, spp=spp, denoise=denoise, threads=self.threads,
+                              quality=self.quality)
 
 
 def file_digest(path: Path) -> str:

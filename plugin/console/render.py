@@ -91,7 +91,7 @@ def body(args: argparse.Namespace) -> int:
     spp, denoise = sample_settings(args.quality, args.spp, args.denoise)
     settings = RenderSettings(w, h, spp, args.seed, args.compression, args.camera,
                               args.variant, denoise, args.keep_raw, args.colorspace,
-                              threads=args.threads)
+                              threads=args.threads, quality=args.quality)
     log = common_log(args)
     result = render(args.stage, args.output, args.frames, settings, resume=args.resume, log=log,
                     progress=None if args.quiet else sys.stderr)

@@ -17,19 +17,22 @@ DEFAULT_SIZE = (640, 480)  # where neither the caller nor the stage's render set
 @dataclass(frozen=True)
 class RenderSettings:
     """How frames are rendered: size, samples, seed, EXR compression, camera, variant and
-    denoising (``diviseme.render.quality.sample_settings`` turns a preset into spp/denoise)."""
+    denoising. Left at None, ``spp`` and ``denoise`` are ``quality``'s preset (None: the
+    ``review`` preset, as ``diviseme render`` without --quality, --spp or --denoise), each
+    overridden when given (``diviseme.render.quality.render_settings``)."""
 
     width: int | None = None  # None (with height): the stage's UsdRenderSettings, else 640x480
     height: int | None = None
-    spp: int = 64
+    spp: int | None = None  # None: the preset's (review: 16); given alone, no preset
     seed: int = 0
     compression: str = "zip"
     camera: str | None = None  # prim path; None: the stage's camera or a framing one
     variant: str | None = None  # Mitsuba variant; None: the fastest that works here
-    denoise: bool = False  # OIDN on the CPU, OptiX on CUDA (render/denoise.py)
+    denoise: bool | None = None  # OIDN on the CPU, OptiX on CUDA; None: the preset's
     keep_raw: bool = True  # with denoise: the undenoised beauty as the EXR's raw layer
     colorspace: str | None = None  # render/colorspaces.json: lin_rec709 (default) or acescg
     threads: int | None = None  # render threads; None: every core (docs/render-review.md)
+    quality: str | None = None  # render/quality.json's preset (none: no preset, 64 spp raw)
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -65,8 +68,11 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
     from ..render.scene import open_stage
     from ..render.variants import choose
 
+    from ..render.quality import render_settings
+
     settings = settings or RenderSettings()
     check_size(None, settings.spp)
+    samples = render_settings(settings.quality, settings.spp, settings.denoise)
     if isinstance(frames, str):
         frames = parse_frame_range(frames)
     from ..render.colorspace import resolve as colour_space
@@ -85,14 +91,14 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
         first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
         frames = list(range(first, last + 1))
     choice = choose(settings.variant)
-    if settings.denoise:  # before anything is written: say how to get the denoiser
+    if samples["denoise"]:  # before anything is written: say how to get the denoiser
         from ..render.denoise import check_available
 
         check_available(choice.variant)
-    frame_settings = Settings(width, height, settings.spp, settings.seed,
-                              settings.compression, camera, settings.denoise,
+    frame_settings = Settings(width, height, samples["spp"], settings.seed,
+                              settings.compression, camera, samples["denoise"],
                               settings.keep_raw, settings.colorspace, asked.conform,
-                              settings.threads)
+                              settings.threads, samples["aov_spp"])
     return render_frames(stage_path, output, list(frames), frame_settings, choice, resume=resume,
                          log=log, stage=stage, progress_stream=progress)
 
