@@ -66,13 +66,14 @@ class OidnDenoiser:
         self._images: dict[str, np.ndarray] = {}
 
     @classmethod
-    def configured(cls) -> OidnDenoiser:
-        """The denoiser render/quality.json's ``denoiser`` entry describes."""
+    def configured(cls, quality: str | None = None) -> OidnDenoiser:
+        """The denoiser render/quality.json's ``denoiser`` entry describes, at ``quality``
+        when given (a preset's own)."""
         from .quality import denoiser_settings
 
         settings = denoiser_settings()
         guides = settings["guides"]
-        return cls(settings["quality"], prefilter=guides == "prefiltered",
+        return cls(quality or settings["quality"], prefilter=guides == "prefiltered",
                    clean_aux=guides != "noisy")
 
     @property
@@ -177,13 +178,14 @@ class OptixDenoiser:
         return np.array(out, dtype=np.float32)[..., :3]
 
 
-def for_render(variant: str, width: int, height: int, sensor=None):
-    """The denoiser for frames of this variant: OptiX on CUDA, else OIDN (checked present)."""
+def for_render(variant: str, width: int, height: int, sensor=None, quality: str | None = None):
+    """The denoiser for frames of this variant: OptiX on CUDA, else OIDN (checked present)
+    at ``quality`` (None: render/quality.json's denoiser entry)."""
     if variant.startswith("cuda"):
         to_sensor = sensor.world_transform().inverse() if sensor is not None else None
         return OptixDenoiser(width, height, to_sensor)
     check_available(variant)
-    return OidnDenoiser.configured()
+    return OidnDenoiser.configured(quality)
 
 
 def denoise_layers(layers: dict, denoiser, keep_raw: bool = True) -> dict:

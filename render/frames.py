@@ -44,6 +44,7 @@ class Settings:
     conform: str = "expandAperture"  # UsdRenderSettings' aspectRatioConformPolicy
     threads: int | None = None  # Dr.Jit worker threads; None: every core (render-review.md)
     aov_spp: int | None = None  # the depth, normal and albedo layers' samples; None: spp
+    denoiser_quality: str | None = None  # OIDN's high/balanced/fast; None: quality.json's
 
     def __post_init__(self):
         if self.spp is None or self.denoise is None:
@@ -52,6 +53,8 @@ class Settings:
             preset = render_settings(None, self.spp, self.denoise)
             if self.aov_spp is None:
                 self.aov_spp = preset["aov_spp"]
+            if self.denoiser_quality is None:
+                self.denoiser_quality = preset["denoiser_quality"]
             self.spp, self.denoise = preset["spp"], preset["denoise"]
 
     @property
@@ -179,7 +182,7 @@ class FrameRenderer:
             from .denoise import for_render
 
             self.denoiser = for_render(choice.variant, settings.width, settings.height,
-                                       self.shot.scene.sensors()[0])
+                                       self.shot.scene.sensors()[0], settings.denoiser_quality)
         self.build_seconds = time.perf_counter() - t
         self.denoise_seconds = 0.0  # of the last frame
         self.seconds: dict[str, float] = {}  # the last frame's phases: pose, beauty, layers

@@ -31,6 +31,7 @@ class Preset:
     min_ssim: float | None  # what the preset is held to; None: no promise (draft)
     purpose: str
     aov_spp: int | None = None  # the depth, normal and albedo layers' samples; None: spp
+    denoiser_quality: str | None = None  # OIDN's quality for this preset; None: denoiser's
 
 
 @cache
@@ -57,7 +58,12 @@ def presets(path: str | Path = PRESETS_PATH) -> dict[str, Preset]:
                                     or not 1 <= aov_spp <= spp):
             raise DatabaseError(f"aov_spp must be null or an integer in 1..spp ({spp}), not "
                                 f"{aov_spp!r}", where)
-        out[name] = Preset(name, spp, denoise, target, str(entry.get("purpose", "")), aov_spp)
+        oidn = entry.get("denoiser_quality")
+        if oidn is not None and oidn not in OIDN_QUALITIES:
+            raise DatabaseError(f"denoiser_quality must be null or one of "
+                                f"{', '.join(OIDN_QUALITIES)}, not {oidn!r}", where)
+        out[name] = Preset(name, spp, denoise, target, str(entry.get("purpose", "")), aov_spp,
+                           oidn)
     return out
 
 
@@ -90,15 +96,17 @@ def sample_settings(quality: str | None, spp: int | None,
 
 
 def render_settings(quality: str | None, spp: int | None, denoise: bool | None) -> dict:
-    """:func:`sample_settings` as the render settings' ``spp``, ``denoise`` and ``aov_spp``
+    """:func:`sample_settings` as the render settings' ``spp``, ``denoise``, ``aov_spp``
     (the preset's samples for the depth, normal and albedo layers, which a denoised frame
-    uses as the denoiser's guides; None: as many as the beauty's)."""
+    uses as the denoiser's guides; None: as many as the beauty's) and ``denoiser_quality``
+    (the preset's OIDN quality; None: render/quality.json's denoiser entry)."""
     spp_, denoise_ = sample_settings(quality, spp, denoise)
     if quality is None and spp is None and denoise is None:
         quality = DEFAULT
     preset = presets().get(quality) if quality not in (None, "none") else None
-    aov_spp = preset.aov_spp if preset is not None and denoise_ else None
-    return {"spp": spp_, "denoise": denoise_, "aov_spp": aov_spp}
+    own = preset is not None and denoise_
+    return {"spp": spp_, "denoise": denoise_, "aov_spp": preset.aov_spp if own else None,
+            "denoiser_quality": preset.denoiser_quality if own else None}
 
 
 GUIDES = ("noisy", "clean", "prefiltered")

@@ -67,6 +67,38 @@ def test_when_the_same_frame_is_rendered_again_then_the_image_is_the_same(render
     assert np.abs(a["RGBA"] - b["RGBA"]).max() < 1e-5
 
 
+def test_the_beauty_and_the_layers_rendered_apart_equal_one_render_of_both(renderer):
+    import mitsuba as mi
+
+    from diviseme.render.scene import AOVS
+
+    layers, _ = renderer.render(1003)
+    shot = renderer.shot
+    both = mi.load_dict({"type": "aov", "aovs": AOVS, "image": shot.scene_dict["integrator"]})
+    img = np.array(mi.render(shot.scene, integrator=both, seed=0, spp=SPP))
+    assert img.shape == (H, W, 11)
+    np.testing.assert_allclose(layers["RGBA"], img[..., :4], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(layers["normal"], img[..., 5:8], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(layers["albedo"], img[..., 8:11], rtol=0, atol=1e-6)
+    assert (layers["normal"] != 0).any() and layers["RGBA"][..., 3].max() == 1.0
+
+
+def test_fewer_layer_samples_leave_the_beauty_and_change_only_the_layers(stages, choice):
+    full = FrameRenderer(stages["shot"], Settings(W, H, SPP, threads=1), choice)
+    few = FrameRenderer(stages["shot"], Settings(W, H, SPP, threads=1, aov_spp=2), choice)
+    a, stats = full.render(1002)
+    b, _ = few.render(1002)
+    assert np.array_equal(a["RGBA"], b["RGBA"])
+    diff = np.abs(a["normal"] - b["normal"]).max(axis=-1)
+    head = a["RGBA"][..., 3] == 1  # every sample hit the head: only the aliasing differs
+    far = ~(a["RGBA"][..., 3] > 0)
+    assert head.any() and far.any()
+    assert 0.0 < float(np.median(diff[head])) < 0.05
+    assert np.mean(diff[far] == 0) > 0.95  # off the head both see nothing, bar a few rims
+    assert few.metadata(1002, stats, 0.0)["aovSpp"] == 2
+    assert full.metadata(1002, stats, 0.0)["aovSpp"] == SPP
+
+
 def test_frames_after_the_first_reuse_the_compiled_kernels(renderer, choice):
     if choice.variant.startswith("scalar"):
         pytest.skip("scalar_rgb compiles no kernels")

@@ -46,6 +46,43 @@ def test_the_flags_given_override_the_preset_and_nothing_asked_for_is_the_review
     assert sample_settings(None, None, False) == (64, False)
 
 
+def test_render_settings_carry_the_preset_s_layer_samples_and_denoiser_only_with_the_preset():
+    from diviseme.render.quality import render_settings
+
+    review = resolve("review")
+    own = {"aov_spp": review.aov_spp, "denoiser_quality": review.denoiser_quality}
+    assert review.aov_spp is not None and review.aov_spp < review.spp
+    assert render_settings(None, None, None) == {"spp": review.spp, "denoise": True, **own}
+    assert render_settings("review", 64, None) == {"spp": 64, "denoise": True, **own}
+    alone = {"aov_spp": None, "denoiser_quality": None}
+    assert render_settings("review", None, False) == {"spp": review.spp, "denoise": False,
+                                                      **alone}
+    assert render_settings(None, 16, True) == {"spp": 16, "denoise": True, **alone}
+    assert render_settings("none", None, None) == {"spp": 64, "denoise": False, **alone}
+    final = resolve("final")
+    assert render_settings("final", None, None) == {
+        "spp": final.spp, "denoise": True, "aov_spp": final.aov_spp,
+        "denoiser_quality": final.denoiser_quality}
+
+
+def test_the_library_s_render_settings_left_alone_are_the_command_s_review_preset():
+    from diviseme.pipeline import RenderSettings
+    from diviseme.render.frames import Settings
+
+    review = resolve("review")
+    s = Settings()
+    assert (s.spp, s.denoise, s.aov_spp, s.denoiser_quality) == (
+        review.spp, True, review.aov_spp, review.denoiser_quality)
+    assert s.layer_spp == review.aov_spp
+    given = Settings(96, 72, 8)  # samples given alone: undenoised, every layer at them
+    assert (given.spp, given.denoise, given.layer_spp, given.denoiser_quality) == (
+        8, False, 8, None)
+    assert Settings(96, 72, 8, aov_spp=32).layer_spp == 8  # never more than the beauty's
+    assert Settings(96, 72, 8, aov_spp=2).layer_spp == 2
+    lib = RenderSettings()
+    assert (lib.spp, lib.denoise, lib.quality) == (None, None, None)  # resolved by render()
+
+
 def test_the_denoiser_entry_is_read_and_a_wrong_one_is_refused_naming_it(tmp_path):
     from diviseme.render.quality import denoiser_settings
 
@@ -75,6 +112,10 @@ def test_an_unknown_preset_names_the_valid_ones():
     ({"spp": "16", "denoise": True}, "spp must be an integer"),
     ({"spp": 16, "denoise": "yes"}, "denoise must be true or false"),
     ({"spp": 16, "denoise": True, "min_ssim": 2}, "min_ssim must be a number"),
+    ({"spp": 16, "denoise": True, "aov_spp": 32}, r"aov_spp must be null or an integer in "
+                                                   r"1\.\.spp \(16\), not 32"),
+    ({"spp": 16, "denoise": True, "denoiser_quality": "best"},
+     "denoiser_quality must be null or one of high, balanced, fast, not 'best'"),
 ])
 def test_a_broken_preset_file_is_refused_naming_the_preset(tmp_path, entry, message):
     data = json.loads(PRESETS_PATH.read_text(encoding="utf-8"))

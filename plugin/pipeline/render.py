@@ -65,10 +65,9 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
     """
     from ..framerate import parse_frame_range
     from ..render.frames import Settings, render_frames
+    from ..render.quality import render_settings
     from ..render.scene import open_stage
     from ..render.variants import choose
-
-    from ..render.quality import render_settings
 
     settings = settings or RenderSettings()
     check_size(None, settings.spp)
@@ -98,7 +97,8 @@ def render(stage_path: str | os.PathLike, output: str | os.PathLike,
     frame_settings = Settings(width, height, samples["spp"], settings.seed,
                               settings.compression, camera, samples["denoise"],
                               settings.keep_raw, settings.colorspace, asked.conform,
-                              settings.threads, samples["aov_spp"])
+                              settings.threads, samples["aov_spp"],
+                              samples["denoiser_quality"])
     return render_frames(stage_path, output, list(frames), frame_settings, choice, resume=resume,
                          log=log, stage=stage, progress_stream=progress)
 
