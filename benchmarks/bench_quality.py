@@ -100,13 +100,15 @@ def time_side_by_side(stage: Path, choice, review, raw_spp: int, equal_spp: int 
     from diviseme.render import exr
     from diviseme.render.frames import FrameRenderer, Settings
     from diviseme.render.overlap import FrameWriter
+    from diviseme.render.quality import render_settings
 
     timing: dict = {}
     raw_counts = sorted({raw_spp, equal_spp or raw_spp})
     with tempfile.TemporaryDirectory() as tmp:
         for size in sizes:
             tw, th = (int(v) for v in size.split("x"))
-            ours = FrameRenderer(stage, Settings(tw, th, review.spp, denoise=review.denoise), choice)
+            ours = FrameRenderer(stage, Settings(tw, th, **render_settings(review.name, None,
+                                                                           None)), choice)
             bare = FrameRenderer(stage, Settings(tw, th, raw_spp), choice)
             first = int(ours.shot.start)
             ours.render(first)
@@ -175,7 +177,14 @@ def main(argv: list[str] | None = None) -> dict:
 
     from diviseme.render.denoise import OidnDenoiser, denoise_layers
     from diviseme.render.frames import FrameRenderer, Settings
-    from diviseme.render.quality import face_ssim, presets
+    from diviseme.render.mouth import box_mask, mouth_box
+    from diviseme.render.quality import (
+        OIDN_QUALITIES,
+        face_ssim,
+        presets,
+        region_ssim,
+        render_settings,
+    )
     from diviseme.render.variants import choose
 
     choice = choose("llvm_ad_rgb")
@@ -189,6 +198,13 @@ def main(argv: list[str] | None = None) -> dict:
     ref_r = FrameRenderer(stage, Settings(w, h, args.reference_spp, seed=1), choice)
     refs = {k: ref_r.render(f)[0]["RGBA"] for k, f in frames.items()}
     out["reference_seconds"] = round(time.perf_counter() - t, 1)
+    # where the eye looks: the mouth's box from the posed lip landmarks (render/mouth.py)
+    boxes = {k: mouth_box(ref_r.shot, f, w, h) for k, f in frames.items()}
+    masks = {k: box_mask(b, w, h) for k, b in boxes.items()}
+    out["mouth_boxes"] = {k: list(b) if b else None for k, b in boxes.items()}
+
+    def mouth(img, k):
+        return region_ssim(img, refs[k], masks[k]) if boxes[k] else float("nan")
     del ref_r
     denoiser = OidnDenoiser.configured()  # render/quality.json's denoiser entry
     out["denoiser"] = denoiser.name
@@ -197,17 +213,20 @@ def main(argv: list[str] | None = None) -> dict:
     guide_scores: dict[str, dict[int, float]] = {name: {} for name in GUIDES}
     guide_seconds: dict[str, list[float]] = {name: [] for name in GUIDES}
     scores: dict[str, dict[int, float]] = {"raw": {}, "denoised": {}}
+    mouth_scores: dict[str, dict[int, float]] = {"raw": {}, "denoised": {}}
     keep = {}
     committed = presets()
     candidates = {int(s) for s in args.candidates.split(",")}
     for spp in sorted(candidates | {p.spp for p in committed.values()}):
         r = FrameRenderer(stage, Settings(w, h, spp), choice)
-        raw_s, den_s = [], []
+        raw_s, den_s, raw_m, den_m = [], [], [], []
         for k, f in frames.items():
             layers, _ = r.render(f)
             clean = denoise_layers(layers, denoiser, keep_raw=False)["RGBA"]
             raw_s.append(face_ssim(layers["RGBA"], refs[k]))
             den_s.append(face_ssim(clean, refs[k]))
+            raw_m.append(mouth(layers["RGBA"], k))
+            den_m.append(mouth(clean, k))
             keep[(spp, k)] = (layers["RGBA"], clean)
             if spp <= GUIDES_UP_TO:
                 for name, other in guides.items():
@@ -218,11 +237,42 @@ def main(argv: list[str] | None = None) -> dict:
                     guide_scores[name][spp] = min(guide_scores[name][spp],
                                                   face_ssim(img, refs[k]))
         scores["raw"][spp], scores["denoised"][spp] = min(raw_s), min(den_s)
+        mouth_scores["raw"][spp], mouth_scores["denoised"][spp] = min(raw_m), min(den_m)
         print(f"spp {spp:4d}: worst-frame face SSIM raw {min(raw_s):.4f}, "
-              f"denoised {min(den_s):.4f}" + ("; guides " + ", ".join(
+              f"denoised {min(den_s):.4f}; mouth raw {min(raw_m):.4f}, denoised "
+              f"{min(den_m):.4f}" + ("; guides " + ", ".join(
                   f"{n} {guide_scores[n][spp]:.4f}" for n in GUIDES) if spp in
                   guide_scores["noisy"] else ""))
     out["ssim"] = {kind: {str(s): round(v, 4) for s, v in d.items()} for kind, d in scores.items()}
+    out["mouth_ssim"] = {kind: {str(s): round(v, 4) for s, v in d.items()}
+                         for kind, d in mouth_scores.items()}
+
+    # The denoised presets as they render: their own layer samples and OIDN quality; and at
+    # the review preset's spp, how many layer samples and which OIDN quality the guides need.
+    own: dict[str, tuple[float, float]] = {}
+    for name, preset in committed.items():
+        if preset.denoise:
+            r = FrameRenderer(stage, Settings(w, h, **render_settings(name, None, None)), choice)
+            imgs = {k: r.render(f)[0]["RGBA"] for k, f in frames.items()}
+            own[name] = (min(face_ssim(imgs[k], refs[k]) for k in frames),
+                         min(mouth(imgs[k], k) for k in frames))
+    review_spp = committed["review"].spp
+    layer_counts = sorted({1, committed["review"].aov_spp or review_spp, review_spp})
+    out["review_guides"] = {}
+    for n in layer_counts:
+        r = FrameRenderer(stage, Settings(w, h, review_spp, aov_spp=n), choice)
+        layers = {k: r.render(f)[0] for k, f in frames.items()}
+        for q in OIDN_QUALITIES:
+            d = OidnDenoiser.configured(q)
+            t = time.perf_counter()
+            imgs = {k: denoise_layers(layers[k], d, keep_raw=False)["RGBA"] for k in frames}
+            seconds = (time.perf_counter() - t) / len(frames)
+            entry = {"face": round(min(face_ssim(imgs[k], refs[k]) for k in frames), 4),
+                     "mouth": round(min(mouth(imgs[k], k) for k in frames), 4),
+                     f"denoise_s_{w}x{h}": round(seconds, 3)}
+            out["review_guides"][f"layers {n} spp, {q}"] = entry
+            print(f"review spp {review_spp}, layers at {n} spp, OIDN {q}: worst face SSIM "
+                  f"{entry['face']:.4f}, mouth {entry['mouth']:.4f}, {seconds:.3f} s")
     out["guides"] = {name: {"ssim": {str(s): round(v, 4) for s, v in guide_scores[name].items()},
                             f"denoise_s_{w}x{h}": round(float(np.median(guide_seconds[name])), 3)}
                      for name in GUIDES if guide_seconds[name]}
@@ -238,8 +288,10 @@ def main(argv: list[str] | None = None) -> dict:
             entry["min_ssim"] = preset.min_ssim
             entry["cheapest_denoised_spp"] = cheapest("denoised", preset.min_ssim)
             entry["cheapest_raw_spp"] = cheapest("raw", preset.min_ssim)
-            have = scores["denoised" if preset.denoise else "raw"].get(preset.spp)
+            have = own[name][0] if name in own else scores["raw"].get(preset.spp)
             entry["measured_ssim"] = None if have is None else round(have, 4)
+            if name in own:
+                entry["measured_mouth_ssim"] = round(own[name][1], 4)
             entry["meets"] = have is not None and have >= preset.min_ssim
             checks.append(entry["meets"])
         out["presets"][name] = entry
@@ -250,9 +302,12 @@ def main(argv: list[str] | None = None) -> dict:
     raw_spp = cheapest("raw", review.min_ssim) or max(scores["raw"])
     out["review_raw_equal_quality_spp"] = raw_spp
     # equal SSIM: the cheapest raw count that reaches what the review preset measured
-    reached = scores["denoised" if review.denoise else "raw"][review.spp]
+    reached = own["review"][0] if "review" in own else scores["raw"][review.spp]
     equal_spp = cheapest("raw", reached)
     out["review_raw_equal_ssim_spp"] = equal_spp
+    if "review" in own:  # the same for the mouth's box alone
+        ok = [s for s, v in sorted(mouth_scores["raw"].items()) if v >= own["review"][1]]
+        out["review_raw_equal_mouth_ssim_spp"] = ok[0] if ok else None
     print(f"review preset: worst face SSIM {reached:.4f}; raw reaches the target "
           f"{review.min_ssim} at {raw_spp} spp and {reached:.4f} at "
           f"{equal_spp if equal_spp else 'no candidate'} spp")

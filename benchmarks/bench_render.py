@@ -3,8 +3,9 @@
 The overhead is diviseme's frame (pose the meshes, render, read back, EXR written on the
 writer thread while the next frame renders) against bare Mitsuba rendering the same frame:
 ``mi.load_dict`` of the same scene dict with that frame's posed meshes (made from arrays
-posed before the clock starts), ``mi.render`` and the EXR written with Mitsuba's own
-writer, at the review preset's samples, at each --size. The denoiser's own time is reported
+posed before the clock starts), ``mi.render`` of the beauty and of the depth, normal and
+albedo layers (the same two integrators at the same sample counts) and the EXR written with
+Mitsuba's own writer, at the review preset's samples, at each --size. The denoiser's own time is reported
 beside it, not in it (bare Mitsuba has none; it buys the samples bench_quality.py compares).
 Bare Mitsuba on the scene left static (no re-pose, no rebuild of its acceleration
 structure) is timed too, as the floor under both. Blocks of frames alternate so all see
@@ -64,9 +65,10 @@ def posed_dict(shot, frame: float) -> dict:
     return {"rest": rest, "meshes": meshes}
 
 
-def bare_frame(shot, frame: float, spp: int, folder: Path) -> float:
+def bare_frame(shot, frame: float, spp: int, folder: Path, layer_spp: int | None = None) -> float:
     """Seconds bare Mitsuba takes for one frame: the scene dict loaded with the frame's posed
-    meshes, rendered, read back and written as an EXR by Mitsuba (float, its defaults)."""
+    meshes, the beauty and the layers rendered (at ``layer_spp``, None: ``spp``), read back
+    and written as an EXR by Mitsuba (float, its defaults)."""
     import mitsuba as mi
 
     from diviseme.render.scene import mitsuba_mesh
@@ -77,7 +79,11 @@ def bare_frame(shot, frame: float, spp: int, folder: Path) -> float:
     for key, (item, triangles, pts, normals) in parts["meshes"].items():
         scene[key] = mitsuba_mesh(key, item.mesh, pts, normals, mi.load_dict(shot.bsdfs[key]),
                                   shot.cavity_shades.get(key), triangles)
-    img = np.array(mi.render(mi.load_dict(scene), seed=0, spp=spp), dtype=np.float32)
+    loaded = mi.load_dict(scene)
+    beauty = np.array(mi.render(loaded, seed=0, spp=spp), dtype=np.float32)
+    layers = np.array(mi.render(loaded, integrator=mi.load_dict(shot.aov_dict), seed=0,
+                                spp=layer_spp or spp), dtype=np.float32)
+    img = np.concatenate([beauty, layers], axis=2)
     names = ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B"]
     bitmap = mi.Bitmap(img, pixel_format=mi.Bitmap.PixelFormat.MultiChannel,
                        channel_names=names[:img.shape[2]])
@@ -105,14 +111,16 @@ def main(argv: list[str] | None = None) -> dict:
     from diviseme.render import exr
     from diviseme.render.frames import FrameRenderer, Settings
     from diviseme.render.overlap import FrameWriter
-    from diviseme.render.quality import resolve
+    from diviseme.render.quality import render_settings
     from diviseme.render.variants import choose
 
-    review = resolve("review")
-    spp = args.spp or review.spp
-    denoise = review.denoise and not args.no_denoise
+    review = render_settings("review", args.spp, False if args.no_denoise else None)
+    spp, denoise = review["spp"], review["denoise"]
+    layer_spp = min(spp, review["aov_spp"] or spp)
     choice = choose(args.variant)
-    out: dict = {"variant": choice.variant, "spp": spp, "denoise": denoise}
+    out: dict = {"variant": choice.variant, "spp": spp, "layer_spp": layer_spp,
+                 "denoise": denoise, "denoiser_quality": review["denoiser_quality"],
+                 "load_average": [round(v, 2) for v in os.getloadavg()]}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         stage = _stage(tmp)
@@ -122,13 +130,13 @@ def main(argv: list[str] | None = None) -> dict:
         for size in args.size or ["320x240", "640x480"]:
             w, h = (int(v) for v in size.split("x"))
             t = time.perf_counter()
-            r = FrameRenderer(stage, Settings(w, h, spp, denoise=denoise), choice)
+            r = FrameRenderer(stage, Settings(w, h, **review), choice)
             shot = r.shot
             first_frame = int(shot.start)
             layers, stats = r.render(first_frame)
             fig = {"scene_load_s": round(time.perf_counter() - t, 3),
                    "first_frame_kernels_compiled": stats.compiled}
-            bare_frame(shot, first_frame, spp, tmp)  # its scene's kernels: compiled once
+            bare_frame(shot, first_frame, spp, tmp, layer_spp)  # its kernels: compiled once
             np.array(mi.render(shot.scene, seed=0, spp=spp))
             span = max(1, int(shot.end) - first_frame)
             bare, static, ours, denoiser, compiled = [], [], [], [], 0
@@ -147,10 +155,13 @@ def main(argv: list[str] | None = None) -> dict:
                         writer.submit(lambda f=f, layers=layers, meta=meta: exr.write_frame(
                             exr.frame_path(tmp, "bench", f), layers, meta), lambda path: None)
                 ours.append((time.perf_counter() - t - spent) / len(frames))
-                bare.append(sum(bare_frame(shot, f, spp, tmp) for f in frames) / len(frames))
+                bare.append(sum(bare_frame(shot, f, spp, tmp, layer_spp) for f in frames)
+                            / len(frames))
                 t = time.perf_counter()
                 for _ in frames:
                     np.array(mi.render(shot.scene, seed=0, spp=spp))
+                    np.array(mi.render(shot.scene, integrator=shot.aov_integrator, seed=0,
+                                       spp=layer_spp))
                 static.append((time.perf_counter() - t) / len(frames))
             b, o, st = (float(np.median(x)) for x in (bare, ours, static))
             fig.update(bare_s_per_frame=round(b, 4), s_per_frame=round(o, 4),
@@ -162,6 +173,7 @@ def main(argv: list[str] | None = None) -> dict:
                        bare_static_s_per_frame=round(st, 4))
             if denoise:
                 fig["denoise_s_per_frame"] = round(float(np.median(denoiser)), 4)
+            fig["load_average_after"] = [round(v, 2) for v in os.getloadavg()]
             out[size] = fig
             print(f"{size}, {spp} spp: diviseme {o:.3f} s/frame (denoiser not counted), bare "
                   f"Mitsuba {b:.3f} s/frame (scene loaded, rendered, written): overhead "

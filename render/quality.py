@@ -173,6 +173,14 @@ def ssim_map(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
 
 
+def region_ssim(rgba: np.ndarray, reference_rgba: np.ndarray, mask: np.ndarray) -> float:
+    """Mean SSIM of the display luma over the pixels of ``mask`` (the mouth's box, say)."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        raise InputError("the region to compare is empty")
+    return float(ssim_map(display_luma(rgba), display_luma(reference_rgba))[mask].mean())
+
+
 def face_ssim(rgba: np.ndarray, reference_rgba: np.ndarray) -> float:
     """Mean SSIM of the display luma over the head's pixels in the reference."""
     mask = face_region(reference_rgba)
