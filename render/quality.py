@@ -30,6 +30,8 @@ class Preset:
     denoise: bool
     min_ssim: float | None  # what the preset is held to; None: no promise (draft)
     purpose: str
+    aov_spp: int | None = None  # the depth, normal and albedo layers' samples; None: spp
+    denoiser_quality: str | None = None  # OIDN's quality for this preset; None: denoiser's
 
 
 @cache
@@ -51,7 +53,17 @@ def presets(path: str | Path = PRESETS_PATH) -> dict[str, Preset]:
         if target is not None and not (isinstance(target, float) and 0.0 < target <= 1.0):
             raise DatabaseError(f"min_ssim must be a number in (0, 1] or null, not {target!r}",
                                 where)
-        out[name] = Preset(name, spp, denoise, target, str(entry.get("purpose", "")))
+        aov_spp = entry.get("aov_spp")
+        if aov_spp is not None and (not isinstance(aov_spp, int) or isinstance(aov_spp, bool)
+                                    or not 1 <= aov_spp <= spp):
+            raise DatabaseError(f"aov_spp must be null or an integer in 1..spp ({spp}), not "
+                                f"{aov_spp!r}", where)
+        oidn = entry.get("denoiser_quality")
+        if oidn is not None and oidn not in OIDN_QUALITIES:
+            raise DatabaseError(f"denoiser_quality must be null or one of "
+                                f"{', '.join(OIDN_QUALITIES)}, not {oidn!r}", where)
+        out[name] = Preset(name, spp, denoise, target, str(entry.get("purpose", "")), aov_spp,
+                           oidn)
     return out
 
 
@@ -81,6 +93,20 @@ def sample_settings(quality: str | None, spp: int | None,
         return (64 if spp is None else spp), bool(denoise)
     preset = resolve(quality)
     return (preset.spp if spp is None else spp), (preset.denoise if denoise is None else denoise)
+
+
+def render_settings(quality: str | None, spp: int | None, denoise: bool | None) -> dict:
+    """:func:`sample_settings` as the render settings' ``spp``, ``denoise``, ``aov_spp``
+    (the preset's samples for the depth, normal and albedo layers, which a denoised frame
+    uses as the denoiser's guides; None: as many as the beauty's) and ``denoiser_quality``
+    (the preset's OIDN quality; None: render/quality.json's denoiser entry)."""
+    spp_, denoise_ = sample_settings(quality, spp, denoise)
+    if quality is None and spp is None and denoise is None:
+        quality = DEFAULT
+    preset = presets().get(quality) if quality not in (None, "none") else None
+    own = preset is not None and denoise_
+    return {"spp": spp_, "denoise": denoise_, "aov_spp": preset.aov_spp if own else None,
+            "denoiser_quality": preset.denoiser_quality if own else None}
 
 
 GUIDES = ("noisy", "clean", "prefiltered")
@@ -145,6 +171,14 @@ def ssim_map(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     cov = blur(a * b) - mu_a * mu_b
     return ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / \
         ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
+
+
+def region_ssim(rgba: np.ndarray, reference_rgba: np.ndarray, mask: np.ndarray) -> float:
+    """Mean SSIM of the display luma over the pixels of ``mask`` (the mouth's box, say)."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        raise InputError("the region to compare is empty")
+    return float(ssim_map(display_luma(rgba), display_luma(reference_rgba))[mask].mean())
 
 
 def face_ssim(rgba: np.ndarray, reference_rgba: np.ndarray) -> float:
