@@ -39,7 +39,8 @@ def build_parser():
                    help="print the protocol's JSON Schema and exit")
     p.add_argument("--microphone", action="store_true",
                    help="recognise the phones of what an input device hears (16 kHz, "
-                        "sounddevice) instead of reading stdin; Ctrl-C ends the utterance")
+                        "sounddevice) instead of reading stdin, with provisional frames "
+                        "ahead of the final ones; Ctrl-C ends the utterance")
     p.add_argument("--device", metavar="NAME|INDEX",
                    help="the input device for --microphone (default: the system's default "
                         "input); --list-devices lists them")
