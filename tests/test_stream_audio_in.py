@@ -18,7 +18,7 @@ from diviseme.speech import recognition
 from diviseme.speech.audio import read_audio
 from diviseme.stream import offline_frames
 from diviseme.stream.audio_in import AudioIn
-from diviseme.stream.protocol import Session
+from diviseme.stream.protocol import PROVISIONAL_EVERY, Session
 from diviseme.stream.server import StreamServer
 
 SETTINGS = ShotSettings(source=Source(kind="text"), fps=Fraction(30),
@@ -222,9 +222,10 @@ def test_when_a_client_asks_for_provisional_frames_then_each_chunk_brings_them_u
             assert final == list(range(final_to + 1, final_to + 1 + len(final)))
             final_to = final[-1]
         reached = int(heard * 30 + 1e-9)
-        if reached > shown and reached > final_to:
-            # a chunk that passes a new frame: it, and those after the last final frame that
-            # lie within the decoder's lookahead (0.2 s: 6 frames) of the one sent before
+        if reached >= shown + PROVISIONAL_EVERY and reached > final_to:
+            # a chunk that passes PROVISIONAL_EVERY frames not sent provisionally: up to it,
+            # from those after the last final frame that lie within the decoder's lookahead
+            # (0.2 s: 6 frames) of the one sent before
             start = max(final_to + 1, shown + 1 - 6)
             assert [m["frame"] for m in provisional] == list(range(start, reached + 1))
             assert all(m["provisional"] is True and m["time"] <= heard + 1e-9
@@ -235,12 +236,27 @@ def test_when_a_client_asks_for_provisional_frames_then_each_chunk_brings_them_u
     assert all(not m.get("provisional") for m in answers[-1][1])  # end: final frames only
     end = answers[-1][1][-2]
     assert end["type"] == "end" and end["frames"] == 94
-    # every frame the audio reached came first as a provisional frame, within a chunk of
-    # its sound (the final ones wait for the method's context: up to seconds)
+    # every frame the audio reached came first as a provisional frame, within a chunk and
+    # PROVISIONAL_EVERY - 1 frames of its sound (the final ones wait for the method's
+    # context: up to seconds); the last frames, which the audio passed too few of before
+    # its end, come final with end
     reached = [f for f in range(94) if f / 30 <= len(pcm) / 32000]
     assert len(reached) == 93
-    assert all(first[f][0] for f in reached)
-    assert max(first[f][1] - f / 30 for f in reached) <= 0.02 + 1e-9
+    early = reached[:len(reached) - (PROVISIONAL_EVERY - 1)]
+    assert all(first[f][0] for f in early)
+    assert set(reached) - set(early) <= {f for f in reached if f not in first}
+    assert max(first[f][1] - f / 30 for f in early) <= 0.02 + (PROVISIONAL_EVERY - 1) / 30 + 1e-9
+    # the newest frame is a guess at the phone being spoken, not the mouth going to rest:
+    # its first guesses open or shape the mouth as often as the final frames do, about
+    firsts = {}
+    for _, a in answers[:-1]:
+        for m in a:
+            if m.get("provisional"):
+                firsts.setdefault(m["frame"], m)
+    final_peaks = {m["frame"]: max(m["weights"].values()) for _, a in answers for m in a
+                   if m["type"] == "frame" and not m.get("provisional")}
+    opened = sum(max(m["weights"].values()) > 0.2 for m in firsts.values())
+    assert opened >= 0.8 * sum(final_peaks[f] > 0.2 for f in firsts)
     # and they are guesses near the final frames: the mouth moves the same way on average
     finals = {m["frame"]: m["weights"] for _, a in answers for m in a
               if m["type"] == "frame" and not m.get("provisional")}
@@ -282,8 +298,9 @@ def test_when_arctic_is_streamed_with_provisional_frames_then_final_frames_repla
         make_tracks(SETTINGS, recognition.recognise(audio).utterance))]
     assert final == expected and got[-1]["frames"] == 94
     # each frame the audio reached came provisionally before its final frame replaced it
+    # (but the last, which the audio passed too few frames beyond before its end)
     order = [(m["frame"] - 1001, bool(m.get("provisional"))) for m in got if m["type"] == "frame"]
-    for f in range(93):
+    for f in range(93 - (PROVISIONAL_EVERY - 1)):
         assert order.index((f, True)) < order.index((f, False)), f
     # no provisional frame after a frame's final one
     final_at = {f: i for i, (f, p) in enumerate(order) if not p}
@@ -314,4 +331,6 @@ def test_when_the_server_answers_chunks_late_then_it_sheds_provisional_frames_un
     behind = [k for k in range(len(with_provisional)) if 50 <= k < 100
               and (k - 49) * 0.3 / 25 - max(k - 74, 0) * 0.6 / 25 > 0.1 + 1e-9]
     assert behind and not any(with_provisional[k] for k in behind)
-    assert sum(with_provisional[:50]) > 25 and sum(with_provisional[100:]) > 25
+    # provisional frames before and after (every PROVISIONAL_EVERY frames: 3 chunks of 5)
+    assert sum(with_provisional[:50]) > 25 / PROVISIONAL_EVERY
+    assert sum(with_provisional[100:]) > 25 / PROVISIONAL_EVERY

@@ -68,10 +68,13 @@ class AudioIn:
             self._held = None
         return out
 
-    def provisional(self) -> list[dict]:
+    def provisional(self, beyond: float = 0.0) -> list[dict]:
         """The phones after the final ones as far as the audio heard, changing nothing:
-        the held phone, the decoder's partial segments, and a pause from their end to the
-        audio's end (where nothing is known yet, the mouth rests)."""
+        the held phone and the decoder's partial segments, the last of them going on for
+        ``beyond`` seconds past the audio's end: the sound heard last is taken to continue,
+        so the newest frames show the phone being spoken rather than the mouth on its way
+        to the rest that ends an utterance (the decoder's partial path also stops a few
+        tens of milliseconds short of the audio heard)."""
         held = None if self._held is None else list(self._held)
         levels = len(self._speech_levels)
         try:
@@ -81,12 +84,10 @@ class AudioIn:
             self._held = held
             del self._speech_levels[levels:]
         end = self.seconds
-        if last is not None and last[0] == PAUSE:
-            last = [PAUSE, last[1], max(last[2], end), None]
-        elif end > (last[2] if last is not None else 0.0) + 1e-9:
-            if last is not None:
-                out.append(_message(last))
-            last = [PAUSE, last[2] if last is not None else 0.0, end, None]
+        if last is not None:
+            last = [last[0], last[1], max(last[2], end + beyond), last[3]]
+        elif end > 1e-9:
+            last = [PAUSE, 0.0, end + beyond, None]
         if last is not None:
             out.append(_message(last))
         return out

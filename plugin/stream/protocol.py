@@ -33,6 +33,10 @@ RATE = 16000
 #: than the earliest the audio so far allowed: a server behind its clients sheds them (they
 #: would come too late to be of use) rather than fall further behind
 PROVISIONAL_SHED_S = 0.1
+#: provisional frames are made once the audio has passed this many frames not yet sent
+#: provisionally (each making costs a fork of the stream and its end: at 2, half the CPU of
+#: making them at every frame, for at most one frame's more wait)
+PROVISIONAL_EVERY = 2
 
 __all__ = ["MAX_MESSAGE", "PROTOCOL", "ProtocolError", "Session", "check_client", "schema"]
 
@@ -364,20 +368,20 @@ class Session:
 
     def _provisional_frames(self, live) -> list[dict]:
         """Frames after the last final one up to the audio heard, made on a fork of the
-        stream from the held phone, the decoder's partial segments and a pause to the audio's
-        end; marked provisional (final frames for the same times replace them). Sent once
-        the audio has passed a frame not yet sent provisionally: that frame, and those sent
-        before within the decoder's lookahead of it (the rest keep their last values until
-        their final frames come)."""
+        stream from the held phone and the decoder's partial segments, the last going on for
+        the decoder's lookahead past the audio; marked provisional (final frames for the same
+        times replace them). Sent once the audio has passed PROVISIONAL_EVERY frames not yet
+        sent provisionally: those, and those sent before within the decoder's lookahead of
+        them (the rest keep their last values until their final frames come)."""
         stream = self.stream
         last = int(live.seconds / stream.step + 1e-9)  # the last frame the audio has reached
-        if last <= self._provisional_to or last < stream._next:
+        if last < self._provisional_to + PROVISIONAL_EVERY or last < stream._next:
             return []
         first = max(stream._next, self._provisional_to + 1 - self._revise)
         twin = stream.fork()
         twin._next = first  # its frames start here (the head's rate limiter from the last final)
         try:
-            for item in live.provisional():
+            for item in live.provisional(beyond=self._revise * stream.step):
                 twin.add(item["phone"], item["start"], item["end"], item.get("stress"))
             twin._spoke = True  # silence so far: the mouth rests
             run = twin.end()
