@@ -166,6 +166,15 @@ class _Aligner:
         return [(w.name, [(p.name, p.start, p.duration, p.score) for p in w]) for w in found]
 
 
+def arpabet_phones(label: str, t0: float, t1: float):
+    """(SAMPA symbol, start, end, stress) of each phone a decoder's ARPAbet label stands for,
+    sharing its time evenly."""
+    parts = to_sampa(label, "arpabet")
+    step = (t1 - t0) / max(len(parts), 1)
+    return [(symbol, t0 + k * step, t0 + (k + 1) * step, stress)
+            for k, (symbol, stress) in enumerate(parts)]
+
+
 def _chunks(segments) -> list[tuple[int, int, list[str]]]:
     """(first frame, last frame, words) runs of about CHUNK_SECONDS, cut in the middle of pauses."""
     chunk_frames = int(CHUNK_SECONDS / FRAME)
@@ -283,12 +292,9 @@ def _result(found, audio: Take, added, transcript: str, unknown: str, source: st
                                     "are words missing from the transcript there?")
                 phones.append(Phone(PAUSE, t0, t1, label=phone, where=f"{t0:.2f} s"))
                 continue
-            parts = to_sampa(phone, "arpabet")
-            step = (t1 - t0) / max(len(parts), 1)
-            for k, (symbol, stress) in enumerate(parts):
-                phones.append(Phone(symbol, t0 + k * step, t0 + (k + 1) * step, stress=stress,
-                                    word=word_index, label=phone,
-                                    where=f"{base} {t0:.2f}-{t1:.2f} s"))
+            for symbol, start, end, stress in arpabet_phones(phone, t0, t1):
+                phones.append(Phone(symbol, start, end, stress=stress, word=word_index,
+                                    label=phone, where=f"{base} {t0:.2f}-{t1:.2f} s"))
         if not filler and segs:
             first, last = segs[0], segs[-1]
             aligned_words.append(AlignedWord(base, first[1] * FRAME,

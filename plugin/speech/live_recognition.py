@@ -11,11 +11,8 @@ segments a stream of it gives.
 
 from __future__ import annotations
 
-import os
-
-from ..datafiles import bundled, data_path
-from ..errors import SpeechError
 from .alignment import DECODER_RATE, FRAME
+from .recognition import parameters, phone_loop
 
 #: the decoder is fed this much audio at a time (a multiple of its 10 ms frame)
 BLOCK_S = 0.02
@@ -25,27 +22,9 @@ _FRAME_SAMPLES = int(round(FRAME * DECODER_RATE))
 __all__ = ["BLOCK_S", "LiveDecoder", "decode_in_blocks", "lookahead_s"]
 
 
-def _parameters() -> dict:
-    """recognition.py's parameters (the same cached data/recognition.json)."""
-    return bundled("recognition.json", "diviseme.Recognition")
-
-
 def lookahead_s() -> float:
     """Seconds of audio the decoder must have heard beyond a segment before it is final."""
-    return float(_parameters()["live_lookahead_s"])
-
-
-def _decoder():
-    try:
-        import pocketsphinx
-    except ImportError:
-        raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
-    p = _parameters()
-    model = pocketsphinx.get_model_path()
-    return pocketsphinx.Decoder(
-        hmm=os.path.join(model, "en-us", "en-us"),
-        allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
-        samprate=DECODER_RATE, loglevel="FATAL")
+    return float(parameters()["live_lookahead_s"])
 
 
 class LiveDecoder:
@@ -56,7 +35,7 @@ class LiveDecoder:
     """
 
     def __init__(self):
-        self._d = _decoder()
+        self._d = phone_loop()
         self._d.start_utt()
         self._held = bytearray()
         self._lookahead = int(round(lookahead_s() / FRAME))

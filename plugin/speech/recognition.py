@@ -14,23 +14,37 @@ import os
 
 import numpy as np
 
-from ..alphabets import to_sampa
 from ..datafiles import bundled, data_path
 from ..errors import SpeechError
 from ..phonemes import PAUSE
 from ..utterance import Phone, build
-from .alignment import DECODER_RATE, FRAME, Alignment, check_take
+from .alignment import DECODER_RATE, FRAME, Alignment, arpabet_phones, check_take
 from .audio import Audio
 
 #: decoder labels that are not phones of speech
 _NOT_SPEECH = ("SIL", "(NULL)", "<s>", "</s>", "<sil>")
 
-__all__ = ["recognise", "parameters", "speech_evidence"]
+__all__ = ["phone_loop", "recognise", "parameters", "speech_evidence"]
 
 
 def parameters() -> dict:
     """The recogniser's settings and speech checks (data/recognition.json)."""
     return bundled("recognition.json", "diviseme.Recognition")
+
+
+def phone_loop():
+    """A fresh PocketSphinx decoder of the US English model's phone loop, weighted by the
+    phone bigram (recognition.json's language model and weight), for 16 kHz audio."""
+    try:
+        import pocketsphinx
+    except ImportError:
+        raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
+    p = parameters()
+    model = pocketsphinx.get_model_path()
+    return pocketsphinx.Decoder(
+        hmm=os.path.join(model, "en-us", "en-us"),
+        allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
+        samprate=DECODER_RATE, loglevel="FATAL")
 
 
 def _decode(pcm: bytes) -> list[tuple[str, float, float]]:
@@ -40,20 +54,11 @@ def _decode(pcm: bytes) -> list[tuple[str, float, float]]:
     noise and cepstral-mean estimates from one utterance to the next, so a take decoded after
     white noise measured other phones than the same take decoded first.
     """
-    try:
-        import pocketsphinx
-    except ImportError:
-        raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
-    p = parameters()
-    if p.get("decoding", "whole") == "blocks":  # as a live stream decodes it
+    if parameters().get("decoding", "whole") == "blocks":  # as a live stream decodes it
         from .live_recognition import decode_in_blocks
 
         return decode_in_blocks(pcm)
-    model = pocketsphinx.get_model_path()
-    d = pocketsphinx.Decoder(
-        hmm=os.path.join(model, "en-us", "en-us"),
-        allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
-        samprate=DECODER_RATE, loglevel="FATAL")
+    d = phone_loop()
     d.start_utt()
     d.process_raw(pcm, full_utt=True)
     d.end_utt()
@@ -111,11 +116,9 @@ def recognise(audio: Audio, *, unknown: str = "error", source: str = "",
         if label == "SIL":
             phones.append(Phone(PAUSE, t0, t1, label=label, where=f"{t0:.2f} s"))
             continue
-        parts = to_sampa(label, "arpabet")
-        step = (t1 - t0) / max(len(parts), 1)
-        for k, (symbol, stress) in enumerate(parts):
-            phones.append(Phone(symbol, t0 + k * step, t0 + (k + 1) * step, stress=stress,
-                                label=label, where=f"{label} {t0:.2f}-{t1:.2f} s"))
+        for symbol, start, end, stress in arpabet_phones(label, t0, t1):
+            phones.append(Phone(symbol, start, end, stress=stress, label=label,
+                                where=f"{label} {t0:.2f}-{t1:.2f} s"))
     phones = move_to_closures(phones, levels)
     decoder_phones = move_to_closures(decoder_phones, levels, stops=DECODER_STOPS)
     utterance = build(phones, source=source or audio.source or "sync", unknown=unknown,

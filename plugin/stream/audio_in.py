@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..alphabets import to_sampa
 from ..phonemes import PAUSE
 from ..speech.alignment import DECODER_RATE
 from ..speech.closures import (
@@ -101,6 +100,7 @@ class AudioIn:
         self._tail = samples[count * _FRAME:]
 
     def _phones(self, segments) -> list[dict]:
+        from ..speech.alignment import arpabet_phones
         from ..speech.recognition import _is_speech
 
         out: list[dict] = []
@@ -108,10 +108,8 @@ class AudioIn:
             if not _is_speech(label):
                 out += self._pass(PAUSE, a, b, None)
                 continue
-            parts = to_sampa(label, "arpabet")
-            step = (b - a) / max(len(parts), 1)
-            for k, (symbol, stress) in enumerate(parts):
-                out += self._pass(symbol, a + k * step, a + (k + 1) * step, stress)
+            for symbol, start, end, stress in arpabet_phones(label, a, b):
+                out += self._pass(symbol, start, end, stress)
         return out
 
     def _pass(self, symbol, start, end, stress) -> list[dict]:
