@@ -16,11 +16,12 @@ that cannot be read or written only costs the next render the work.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
+
+from diviseme.disk_cache import cache_folder, digest, file_identity, layer_identity, prune, touch
 
 #: bumped whenever what is cached (or how it is made) changes, so old entries are not read
 VERSION = 1
@@ -34,25 +35,7 @@ def enabled() -> bool:
 
 def folder() -> Path:
     """$XDG_CACHE_HOME/diviseme/render-buffers (~/.cache when it is not set)."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "diviseme" / "render-buffers"
-
-
-def file_identity(path: str | os.PathLike) -> str | None:
-    """'real path, size, modification time' of a file, or None when it cannot be stat'ed."""
-    try:
-        real = os.path.realpath(path)
-        st = os.stat(real)
-    except (OSError, ValueError):
-        return None
-    return f"{real} {st.st_size} {st.st_mtime_ns}"
-
-
-def layer_identity(layer) -> str | None:
-    """A saved layer's file identity; None for an anonymous layer or one with unsaved edits."""
-    if layer is None or layer.anonymous or layer.dirty or not layer.realPath:
-        return None
-    return file_identity(layer.realPath)
+    return cache_folder("render-buffers")
 
 
 def mesh_key(prim, time_code: float) -> str | None:
@@ -64,7 +47,7 @@ def mesh_key(prim, time_code: float) -> str | None:
         if identity is None:
             return None
         parts.append(f"{identity} {spec.path}")  # the spec's path tells variants apart
-    return _digest(parts)
+    return digest(parts)
 
 
 def texture_key(path: str, space: str, scale, bias) -> str | None:
@@ -72,11 +55,7 @@ def texture_key(path: str, space: str, scale, bias) -> str | None:
     if identity is None:
         return None
     ocio = os.environ.get("OCIO", "")  # another config may decode sRGB otherwise
-    return _digest([f"texture {VERSION}", identity, space, repr(scale), repr(bias), ocio])
-
-
-def _digest(parts: list[str]) -> str:
-    return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()[:32]
+    return digest([f"texture {VERSION}", identity, space, repr(scale), repr(bias), ocio])
 
 
 def load(key: str | None) -> dict[str, np.ndarray] | None:
@@ -89,8 +68,7 @@ def load(key: str | None) -> dict[str, np.ndarray] | None:
             arrays = {name: data[name] for name in data.files}
     except (OSError, ValueError, KeyError, EOFError):
         return None
-    with contextlib.suppress(OSError):
-        os.utime(path)  # recently used: pruned last
+    touch(path)
     return arrays
 
 
@@ -105,11 +83,4 @@ def store(key: str | None, arrays: dict[str, np.ndarray]) -> None:
     with contextlib.suppress(OSError, DivisemeError, ValueError):
         with atomic_path(target) as tmp, open(tmp, "wb") as f:
             np.savez(f, **arrays)
-        _prune()
-
-
-def _prune() -> None:
-    entries = sorted(folder().glob("*.npz"), key=lambda p: p.stat().st_mtime_ns)
-    for old in entries[:-KEEP]:
-        with contextlib.suppress(OSError):
-            old.unlink()
+        prune(folder(), "*.npz", KEEP)

@@ -14,10 +14,11 @@ written only costs the work. ``DIVISEME_HEAD_CACHE=0`` turns it off.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 from pathlib import Path
+
+from ..disk_cache import cache_folder, digest, layer_identity, prune, touch
 
 #: bumped whenever what is kept (or how a check decides) changes, so old facts are not read
 VERSION = 1
@@ -34,23 +35,13 @@ def enabled() -> bool:
 
 def folder() -> Path:
     """$XDG_CACHE_HOME/diviseme/head-facts (~/.cache when it is not set)."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "diviseme" / "head-facts"
+    return cache_folder("head-facts")
 
 
 def _identity(layer) -> str | None:
-    if layer.dirty:
-        return None
-    if layer.anonymous:  # the stage's own empty session layer changes nothing
+    if layer.anonymous and not layer.dirty:  # the stage's own empty session layer changes nothing
         return "" if layer.empty else None
-    if not layer.realPath:  # not a file of its own (a package's member, another resolver's)
-        return None
-    try:
-        real = os.path.realpath(layer.realPath)
-        st = os.stat(real)
-    except (OSError, ValueError):
-        return None
-    return f"{real} {st.st_size} {st.st_mtime_ns}"
+    return layer_identity(layer)
 
 
 def stage_key(stage, *asked: str) -> str | None:
@@ -68,7 +59,7 @@ def stage_key(stage, *asked: str) -> str | None:
         if identity:
             identities.append(identity)
     parts = [f"head-facts {VERSION}", __version__, *asked, *sorted(identities)]
-    return hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()[:32]
+    return digest(parts)
 
 
 def recall(key: str | None):
@@ -80,8 +71,7 @@ def recall(key: str | None):
         fact = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    with contextlib.suppress(OSError):
-        os.utime(path)  # recently used: pruned last
+    touch(path)
     return fact
 
 
@@ -96,9 +86,7 @@ def remember(key: str | None, fact) -> None:
     with contextlib.suppress(OSError, DivisemeError, ValueError):
         with atomic_path(target) as tmp:
             Path(tmp).write_text(json.dumps(fact), encoding="utf-8")
-        entries = sorted(folder().glob("*.json"), key=lambda p: p.stat().st_mtime_ns)
-        for old in entries[:-KEEP]:
-            old.unlink()
+        prune(folder(), "*.json", KEEP)
 
 
 def checked_usable(stage, where: str) -> None:
