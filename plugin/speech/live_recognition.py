@@ -1,7 +1,7 @@
 """PocketSphinx's phone loop fed as the audio comes: a phone is final once the decoder has heard a fixed lookahead beyond it.
 
-The decoder is recognition.py's (the same acoustic model, phone bigram and weight, from
-data/recognition.json), fed in fixed blocks of ``BLOCK_S`` whatever the chunks the audio
+The decoder is recognition.py's (speech/phone_loop.py: the same acoustic model, phone
+bigram and weight, from data/recognition.json), fed in fixed blocks of ``BLOCK_S`` whatever the chunks the audio
 arrives in, so the phones depend only on the samples. After each block the decoder's best
 path so far (its partial hypothesis, with segments) is read; the segments that end at least
 ``live_lookahead_s`` before the audio decoded so far are taken as final, in order, and never
@@ -12,7 +12,7 @@ segments a stream of it gives.
 from __future__ import annotations
 
 from .alignment import DECODER_RATE, FRAME
-from .recognition import parameters, phone_loop
+from .phone_loop import parameters, phone_loop
 
 #: the decoder is fed this much audio at a time (a multiple of its 10 ms frame)
 BLOCK_S = 0.02

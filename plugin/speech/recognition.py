@@ -10,41 +10,19 @@ phones, or its level does not rise and fall as syllables do.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-from ..datafiles import bundled, data_path
 from ..errors import SpeechError
 from ..phonemes import PAUSE
 from ..utterance import Phone, build
 from .alignment import DECODER_RATE, FRAME, Alignment, arpabet_phones, check_take
 from .audio import Audio
+from .phone_loop import parameters, phone_loop
 
 #: decoder labels that are not phones of speech
 _NOT_SPEECH = ("SIL", "(NULL)", "<s>", "</s>", "<sil>")
 
 __all__ = ["phone_loop", "recognise", "parameters", "speech_evidence"]
-
-
-def parameters() -> dict:
-    """The recogniser's settings and speech checks (data/recognition.json)."""
-    return bundled("recognition.json", "diviseme.Recognition")
-
-
-def phone_loop():
-    """A fresh PocketSphinx decoder of the US English model's phone loop, weighted by the
-    phone bigram (recognition.json's language model and weight), for 16 kHz audio."""
-    try:
-        import pocketsphinx
-    except ImportError:
-        raise SpeechError("PocketSphinx is not installed: pip install pocketsphinx") from None
-    p = parameters()
-    model = pocketsphinx.get_model_path()
-    return pocketsphinx.Decoder(
-        hmm=os.path.join(model, "en-us", "en-us"),
-        allphone=str(data_path(p["language_model"])), lw=float(p["language_weight"]),
-        samprate=DECODER_RATE, loglevel="FATAL")
 
 
 def _decode(pcm: bytes) -> list[tuple[str, float, float]]:
