@@ -165,26 +165,21 @@ def assert_same_layers(got: dict, want: dict) -> None:
             assert np.array_equal(got[name], pixels), name
 
 
-def render_in_a_fresh_process(stage, frame: float, width: int, height: int, spp: int,
-                              variant: str) -> np.ndarray:
-    """The frame's RGBA rendered with one thread by a new Python process: a golden image
-    compared in the same variant is retried once this way when the test's own process drew
-    the renderer's second noise pattern (docs/render-review.md); the pattern is drawn anew
-    in each process."""
-    import subprocess
-    import sys
-    import tempfile
+def assert_matches_golden(got: np.ndarray, golden: np.ndarray) -> None:
+    """A render (RGBA) against its golden image, in any variant and any noise pattern: the
+    coverage and the colour averaged over 4x4 pixel cells within what another seed's samples
+    give. Another seed, another variant or the renderer's second noise pattern
+    (docs/render-review.md) draws other samples, so a pixel-exact comparison fails on some
+    machines and not others. Measured at 8 spp with five seeds: cell colour 0.011-0.017,
+    coverage 0.0035-0.0062 (mean absolute differences); the living-head golden against the
+    upright head, which it must refuse: 0.034-0.039 and 0.029-0.031."""
+    assert got.shape == golden.shape, (got.shape, golden.shape)
+    coverage = np.abs(got[..., 3].astype(np.float64) - golden[..., 3]).mean()
+    assert coverage < 0.012, f"coverage differs from the golden's: mean {coverage:.4f}"
 
-    code = (
-        "import sys, numpy as np\n"
-        "from diviseme.render.frames import FrameRenderer, Settings\n"
-        "from diviseme.render.variants import choose\n"
-        "r = FrameRenderer(sys.argv[1], Settings(int(sys.argv[3]), int(sys.argv[4]),"
-        " int(sys.argv[5]), threads=1), choose(sys.argv[6]))\n"
-        "np.save(sys.argv[7], r.render(float(sys.argv[2]))[0]['RGBA'])\n")
-    with tempfile.TemporaryDirectory() as folder:
-        out = Path(folder) / "rgba.npy"
-        subprocess.run([sys.executable, "-c", code, str(stage), str(frame), str(width),
-                        str(height), str(spp), variant, str(out)], check=True,
-                       capture_output=True, timeout=300)
-        return np.load(out)
+    def cells(rgba: np.ndarray) -> np.ndarray:
+        h, w = rgba.shape[0] // 4 * 4, rgba.shape[1] // 4 * 4
+        return rgba[:h, :w].astype(np.float64).reshape(h // 4, 4, w // 4, 4, -1).mean((1, 3))
+
+    colour = np.abs(cells(got) - cells(golden)).max(axis=2).mean()
+    assert colour < 0.025, f"colour differs from the golden's: mean {colour:.4f} over 4x4 cells"

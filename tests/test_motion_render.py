@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
-from render_fixtures import render_in_a_fresh_process
+from render_fixtures import assert_matches_golden
 
 from diviseme.render.camera import project
 from diviseme.render.frames import FrameRenderer, Settings
@@ -148,25 +148,8 @@ def test_the_tilted_head_matches_the_golden_image(renders):
                           {"RGBA": tilted.astype(np.float16)}) as f:
             f.write(str(GOLDEN))
     ref = oiio.ImageBuf(str(GOLDEN)).get_pixels(oiio.FLOAT)
-
-    def buf(rgba):
-        b = oiio.ImageBuf(oiio.ImageSpec(W, H, 4, oiio.FLOAT))
-        b.set_pixels(oiio.ROI(), np.ascontiguousarray(rgba, np.float32))
-        return b
-
-    # Made with llvm_ad_rgb at 8 spp; another variant draws other samples, so there the
-    # tolerance is on the mean error and on how many pixels are far off. In the same variant
-    # the render has one thread, as a render with every core under heavy CPU load now and
-    # then draws a second noise pattern (docs/render-review.md); a handful of pixels is
-    # still allowed, as another CPU may round a silhouette pixel differently.
-    result = oiio.ImageBufAlgo.compare(buf(tilted), buf(ref), 0.25, 0.125)
-    same_variant = choice.variant == "llvm_ad_rgb"
-    if same_variant and result.nfail > W * H // 500:  # this process's second noise pattern?
-        tilted = render_in_a_fresh_process(out["moving"][0].shot.path, FRAME, W, H, SPP,
-                                           choice.variant)
-        result = oiio.ImageBufAlgo.compare(buf(tilted), buf(ref), 0.25, 0.125)
-    assert result.meanerror < (0.005 if same_variant else 0.04), result.meanerror
-    assert result.nfail <= (W * H // 500 if same_variant else W * H // 20), result.nfail
+    # made with llvm_ad_rgb at 8 spp; compared within another seed's sampling noise
+    assert_matches_golden(tilted, ref)
     # the golden is of the tilted head, not of the upright one
-    upright = oiio.ImageBufAlgo.compare(buf(out["still"][1]), buf(ref), 0.25, 0.125)
-    assert upright.nfail > result.nfail + 20, (upright.nfail, result.nfail)
+    with pytest.raises(AssertionError, match="differs from the golden"):
+        assert_matches_golden(out["still"][1], ref)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
-from render_fixtures import build_head_stage, render_in_a_fresh_process
+from render_fixtures import assert_matches_golden, build_head_stage
 
 from diviseme.errors import StageError
 from diviseme.render import exr
@@ -128,7 +128,7 @@ def test_a_rest_frame_matches_the_unanimated_head(renderer, stages, choice):
     assert result.nfail == 0
 
 
-def test_the_render_matches_the_golden_image(renderer, choice):
+def test_the_render_matches_the_golden_image(renderer):
     import OpenImageIO as oiio
 
     opened, _ = renderer.render(1002)
@@ -137,17 +137,12 @@ def test_the_render_matches_the_golden_image(renderer, choice):
         with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION},
                           {"RGBA": opened["RGBA"].astype(np.float16)}) as f:
             f.write(str(golden))
-    ref = oiio.ImageBuf(str(golden))
-    ref_pixels = ref.get_pixels(oiio.FLOAT)
-    # The golden was made with llvm_ad_rgb at 8 spp; other variants draw other samples,
-    # so the tolerance is on the mean error and on how many pixels are far off.
-    result = _compare(opened["RGBA"], ref_pixels, fail=0.25)
-    same_variant = choice.variant == "llvm_ad_rgb"
-    if same_variant and result.nfail > 0:  # this process's second noise pattern (see retry)
-        rgba = render_in_a_fresh_process(renderer.shot.path, 1002, W, H, SPP, choice.variant)
-        result = _compare(rgba, ref_pixels, fail=0.25)
-    assert result.meanerror < (0.005 if same_variant else 0.04), result.meanerror
-    assert result.nfail <= (0 if same_variant else W * H // 20), result.nfail
+    ref = oiio.ImageBuf(str(golden)).get_pixels(oiio.FLOAT)
+    # made with llvm_ad_rgb at 8 spp; compared within another seed's sampling noise
+    assert_matches_golden(opened["RGBA"], ref)
+    # a head a fifth darker is not the golden's
+    with pytest.raises(AssertionError, match="colour differs"):
+        assert_matches_golden(opened["RGBA"] * np.float32([0.8, 0.8, 0.8, 1.0]), ref)
 
 
 def test_every_frame_has_depth_normals_and_albedo_where_the_head_is(renderer):
@@ -222,9 +217,8 @@ def test_scalar_render_matches_the_golden_within_sampling_noise(stages):
 
     r = FrameRenderer(stages["shot"], Settings(W, H, SPP), choose("scalar_rgb"))
     opened, _ = r.render(1002)
-    ref = oiio.ImageBuf(str(GOLDEN / "ball.1002.exr")).get_pixels(oiio.FLOAT)
-    result = _compare(opened["RGBA"], ref, fail=0.25)
-    assert result.meanerror < 0.04 and result.nfail <= W * H // 20
+    assert_matches_golden(opened["RGBA"], oiio.ImageBuf(str(GOLDEN / "ball.1002.exr"))
+                          .get_pixels(oiio.FLOAT))
 
 
 def test_a_held_pose_sends_nothing_to_mitsuba_and_a_new_one_does(stages, choice, monkeypatch):
