@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
-from render_fixtures import assert_matches_golden, build_head_stage
+from render_fixtures import assert_matches_golden, assert_same_render, build_head_stage
 
 from diviseme.errors import StageError
 from diviseme.render import exr
@@ -123,9 +123,9 @@ def test_a_rest_frame_matches_the_unanimated_head(renderer, stages, choice):
     rest, _ = renderer.render(1001)  # jaw weight 0 at 1001
     still = FrameRenderer(stages["still"], Settings(W, H, SPP, threads=1), choice)
     head, _ = still.render(1001)
-    result = _compare(rest["RGBA"], head["RGBA"], fail=0.02)
-    assert result.maxerror < 0.02, result.maxerror
-    assert result.nfail == 0
+    # the same samples give the same pixels; the renderer's second noise pattern
+    # (docs/render-review.md) gives the same coverage and a second estimate of the colour
+    assert_same_render(rest["RGBA"], head["RGBA"], rounding=0.02)
 
 
 def test_the_render_matches_the_golden_image(renderer):
