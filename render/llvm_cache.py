@@ -5,8 +5,8 @@ from __future__ import annotations
 import contextlib
 import glob
 import json
+import importlib.util
 import os
-from importlib import metadata
 from pathlib import Path
 
 SCHEMA = "diviseme.LlvmProbe.1"
@@ -38,12 +38,21 @@ def key(library: str | None) -> str:
     """The cache key of a probe: the library named (DRJIT_LIBLLVM_PATH), or for Dr.Jit's own
     choice every libLLVM installed; each by its real path, size and modification time, with
     the Dr.Jit version (a newer Dr.Jit may run an older LLVM)."""
-    try:
-        drjit = metadata.version("drjit")
-    except metadata.PackageNotFoundError:
-        drjit = "?"
+    drjit = _drjit_version()
     stamps = [_stamp(library)] if library else sorted({_stamp(p) for p in installed()})
     return f"drjit {drjit}; " + ("library " if library else "default of ") + "; ".join(stamps)
+
+
+def _drjit_version() -> str:
+    """The installed Dr.Jit's version from its dist-info folder's name, beside the package
+    (importlib.metadata's scan of every distribution costs a first frame 40 ms); '?' when
+    there is none to read."""
+    spec = importlib.util.find_spec("drjit")
+    if spec is None or not spec.submodule_search_locations:
+        return "?"
+    site = Path(next(iter(spec.submodule_search_locations))).parent
+    found = sorted(site.glob("drjit-*.dist-info"))
+    return found[-1].name[len("drjit-"):-len(".dist-info")] if found else "?"
 
 
 def _read() -> dict:

@@ -71,16 +71,23 @@ def test_when_a_text_rows_audio_rate_is_bad_then_the_manifest_refuses_it_before_
 
 def test_when_a_batch_renders_at_a_quality_then_the_preset_gives_samples_and_denoising():
     from diviseme.batch.row import Options
+    from diviseme.render.quality import render_settings
+
+    def resolved(options):  # what the library renders these settings with
+        rs = options.render_settings()
+        return render_settings(rs.quality, rs.spp, rs.denoise)
 
     draft = Options(render=True, quality="draft")
     assert draft.render_args() == ["--quality", "draft"]
-    assert (draft.render_settings().spp, draft.render_settings().denoise) == (4, True)
+    assert (resolved(draft)["spp"], resolved(draft)["denoise"]) == (4, True)
     more = Options(render=True, quality="review", spp=64)  # --spp overrides the samples only
     assert more.render_args() == ["--quality", "review", "--spp", "64"]
-    assert (more.render_settings().spp, more.render_settings().denoise) == (64, True)
-    plain = Options(render=True)  # nothing asked for: the review preset, as render does
     review = resolve("review")
-    assert (plain.render_settings().spp, plain.render_settings().denoise) == (review.spp, True)
+    assert resolved(more) == {"spp": 64, "denoise": True, "aov_spp": review.aov_spp,
+                              "denoiser_quality": review.denoiser_quality}
+    plain = Options(render=True)  # nothing asked for: the review preset, as render does
+    assert resolved(plain) == {"spp": review.spp, "denoise": True, "aov_spp": review.aov_spp,
+                               "denoiser_quality": review.denoiser_quality}
     assert (plain.render_settings().width, plain.render_settings().height) == (None, None)
 
 

@@ -46,6 +46,23 @@ def test_render_writes_one_exr_a_frame_and_resume_keeps_them(shot, tmp_path, cap
     assert exr.is_complete(out / "ball.1002.exr")
 
 
+def test_render_without_flags_renders_the_review_preset_as_quality_json_defines_it(shot, tmp_path):
+    from diviseme.render.quality import resolve
+
+    review = resolve("review")
+    out = tmp_path / "renders"
+    assert main(["render", str(shot), "-o", str(out), "--frames", "1001",
+                 "--resolution", "32x24", "--quiet"]) == 0
+    header = exr.read_header(out / "ball.1001.exr")
+    assert (header["spp"], header["aovSpp"], header["denoised"]) == (
+        review.spp, review.aov_spp, 1)
+    assert f"{review.denoiser_quality} quality" in header["denoiser"]
+    assert main(["render", str(shot), "-o", str(tmp_path / "given"), "--frames", "1001",
+                 "--resolution", "32x24", "--spp", "8", "--denoise", "--quiet"]) == 0
+    header = exr.read_header(tmp_path / "given" / "ball.1001.exr")
+    assert (header["spp"], header["aovSpp"]) == (8, 8)  # no preset: the layers at the spp
+
+
 @pytest.mark.parametrize("frames, message", [
     ("990-1002", "frame 990 is outside the shot, which runs 1001-1004"),
     ("1001-1o", "cannot read frame range part"),

@@ -57,11 +57,8 @@ class Options:
 
         # no size: the stage's UsdRenderSettings, else the renderer's 640x480
         size = parse_resolution(self.resolution) if self.resolution else (None, None)
-        from ..render.quality import sample_settings
-
-        spp, denoise = sample_settings(self.quality, self.spp, None)
-        return RenderSettings(*size, spp=spp, denoise=denoise, threads=self.threads,
-                              quality=self.quality)
+        # spp as given: the library resolves the preset with its layer samples and denoiser
+        return RenderSettings(*size, spp=self.spp, threads=self.threads, quality=self.quality)
 
 
 def file_digest(path: Path) -> str:

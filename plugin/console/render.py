@@ -89,8 +89,10 @@ def body(args: argparse.Namespace) -> int:
         raise InputError(f"--threads must be 1 or more, not {args.threads}")
     w, h = check_size(args.resolution, args.spp) or (None, None)
     spp, denoise = sample_settings(args.quality, args.spp, args.denoise)
-    settings = RenderSettings(w, h, spp, args.seed, args.compression, args.camera,
-                              args.variant, denoise, args.keep_raw, args.colorspace,
+    # the flags as given: the library resolves the preset, its layer samples and its
+    # denoiser quality included (resolved here, --spp and --denoise would read as given)
+    settings = RenderSettings(w, h, args.spp, args.seed, args.compression, args.camera,
+                              args.variant, args.denoise, args.keep_raw, args.colorspace,
                               threads=args.threads, quality=args.quality)
     log = common_log(args)
     result = render(args.stage, args.output, args.frames, settings, resume=args.resume, log=log,

@@ -1,21 +1,18 @@
 """Numpy evaluation of UsdSkel blendshapes and linear blend skinning, vectorised per mesh.
 
 The structure (which meshes, which shapes, which joints) is read once through the UsdSkel
-API; each time code then costs one sparse mat-vec for the blendshapes and one batched
-matrix blend for the joints. ``tests/test_usd_skinning.py`` holds it equal to
+API; each time code then costs one sparse mat-vec for the blendshapes (numpy's bincount over
+the offsets, row by row as a CSR product sums them) and one batched matrix blend for the
+joints. ``tests/test_usd_skinning.py`` holds it equal to
 ``UsdSkel.BakeSkinning``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
-
-if TYPE_CHECKING:
-    from scipy import sparse
 
 from ..errors import StageError
 
@@ -47,12 +44,35 @@ def smooth_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return normals / length[:, None]
 
 
+class _Offsets:
+    """A (3N, K) sparse matrix of sub-shape offsets, column k the flattened offsets of
+    sub-shape k, its entries ordered by row and, within a row, by column: the order a CSR
+    product adds them in, so a pose comes out bit for bit as scipy.sparse's would (a
+    render or a sync does not pay scipy's import for one product)."""
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray,
+                 shape: tuple[int, int]):
+        order = np.argsort(rows, kind="stable")  # columns were added in order: kept in a row
+        self.rows, self.cols, self.values = rows[order], cols[order], values[order]
+        self.shape = shape
+
+    def __matmul__(self, weights: np.ndarray) -> np.ndarray:
+        return np.bincount(self.rows, self.values * weights[self.cols], self.shape[0])
+
+    def column(self, col: int) -> np.ndarray:
+        """Column ``col`` as a dense (3N,) array."""
+        out = np.zeros(self.shape[0])
+        pick = self.cols == col
+        np.add.at(out, self.rows[pick], self.values[pick])
+        return out
+
+
 @dataclass
 class _Shapes:
     """A mesh's blendshapes as one sparse matrix of sub-shape offsets."""
 
     names: list[str]
-    matrix: sparse.csr_matrix  # (3N, K): column k = flattened offsets of sub-shape k
+    matrix: _Offsets  # (3N, K): column k = flattened offsets of sub-shape k
     #: per shape: sorted (weight, column or -1 for the rest shape) break points
     breaks: list[list[tuple[float, int]]]
 
@@ -86,8 +106,6 @@ def _read_shapes(mesh_prim: Usd.Prim, binding: UsdSkel.BindingAPI, n_points: int
             f"{len(targets)} targets; they must pair up one to one",
             str(mesh_prim.GetPath()),
         )
-    from scipy import sparse  # here, not at import: framing a shot poses no shapes
-
     rows, cols, vals, breaks = [], [], [], []
 
     def add_column(indices: np.ndarray, offsets: np.ndarray) -> int:
@@ -123,10 +141,8 @@ def _read_shapes(mesh_prim: Usd.Prim, binding: UsdSkel.BindingAPI, n_points: int
             if len(ib) == len(indices):
                 pts.append((float(inbetween.GetWeight()), add_column(indices, ib)))
         breaks.append(sorted(pts))
-    matrix = sparse.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-        shape=(n_points * 3, len(breaks_flat)),
-    )
+    matrix = _Offsets(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                      (n_points * 3, len(breaks_flat)))
     return _Shapes(names, matrix, breaks)
 
 

@@ -174,11 +174,10 @@ def _influences(deformer: MeshDeformer, source: np.ndarray) -> tuple[np.ndarray,
 def _primary_offsets(deformer: MeshDeformer, n_points: int) -> list[np.ndarray]:
     """Each blendshape's offsets at weight 1 on every point (in-betweens are not exported)."""
     shapes = deformer.shapes
-    columns = shapes.matrix.tocsc()
     out = []
     for breaks in shapes.breaks:
         col = next(c for w, c in breaks if w == 1.0 and c >= 0)
-        out.append(np.asarray(columns[:, col].toarray()).reshape(n_points, 3))
+        out.append(shapes.matrix.column(col).reshape(n_points, 3))
     return out
 
 
