@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import glob
-import json
 import importlib.util
+import json
 import os
 from pathlib import Path
 
