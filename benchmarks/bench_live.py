@@ -11,7 +11,8 @@ final frames are checked equal to offline audio-only sync's decoding in blocks
 (recognition.json ``decoding: blocks``), and each provisional frame is compared with the
 final frame for its time (mean and largest absolute weight difference; also for the first
 provisional frame of each time, the one a head following the newest frame shows).
-BENCH_LIVE_PROVISIONAL=0 asks for final frames only. Bounded: it stops by itself after the
+BENCH_LIVE_PROVISIONAL=0 asks for final frames only; BENCH_LIVE_CLIENTS and BENCH_LIVE_WORKERS
+set the streams and the server's workers (10 and 2). Bounded: it stops by itself after the
 recording, or after 180 s.
 """
 
@@ -33,6 +34,7 @@ CLIENTS = int(os.environ.get("BENCH_LIVE_CLIENTS", "10"))
 FPS = 30
 CHUNK_S = 0.02
 PROVISIONAL = os.environ.get("BENCH_LIVE_PROVISIONAL", "1") != "0"
+WORKERS = os.environ.get("BENCH_LIVE_WORKERS", "2")
 TAKE = Path(__file__).resolve().parents[2] / "shared" / "data" / "audio" / \
     "harvard-sentences-list30.16k.wav"
 TIMEOUT_S = 180.0
@@ -194,16 +196,15 @@ def main() -> dict:
     ahead, ahead_speech = _lookahead(pcm)
     first_ahead = _lookahead(pcm, True)[0] if PROVISIONAL else ahead
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
-                             "--fps", str(FPS), "--workers", "2"], stderr=subprocess.PIPE,
-                            text=True)
+                             "--fps", str(FPS), "--workers", WORKERS], stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stderr.readline()
         port = int(line.split("ws://127.0.0.1:")[1].split()[0])
         load0 = os.getloadavg()[0]
         cpu0 = _server_cpu_s(proc.pid)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         got = asyncio.run(_load(f"ws://127.0.0.1:{port}", pcm))
-        wall = time.perf_counter() - t0
+        wall, clients_cpu = time.perf_counter() - t0, time.process_time() - c0
         cpu = _server_cpu_s(proc.pid) - cpu0
         load1 = os.getloadavg()[0]
     finally:
@@ -224,6 +225,7 @@ def main() -> dict:
          "errors": len(got["errors"]), "dropped": len(got["dropped"]),
          "wall_s": round(wall, 1),
          "server_cpu_s": round(cpu, 1), "server_cores_busy": round(cpu / wall, 2),
+         "clients_cpu_s": round(clients_cpu, 1),
          "load_average_before": round(load0, 2), "load_average_after": round(load1, 2),
          "latency_ms_p50": round(float(np.percentile(lat, 50)), 1),
          "latency_ms_p99": round(float(np.percentile(lat, 99)), 1),
@@ -256,7 +258,8 @@ def main() -> dict:
           f"(decoding in blocks); at most {r['frames_differing_max']} frames differ, by at most "
           f"{r['weight_difference_max']:g} in a weight; {r['errors']} errors, {r['dropped']} "
           f"connections dropped; the server used "
-          f"{r['server_cpu_s']:.1f} CPU s ({r['server_cores_busy']:.2f} cores busy); load "
+          f"{r['server_cpu_s']:.1f} CPU s ({r['server_cores_busy']:.2f} cores busy), the "
+          f"clients on the same machine {r['clients_cpu_s']:.1f} CPU s; load "
           f"average {load0:.2f} before, {load1:.2f} after")
     print(f"sound to weights: p50 {r['latency_ms_p50']:.0f} ms, p99 {r['latency_ms_p99']:.0f} ms, "
           f"max {r['latency_ms_max']:.0f} ms: "

@@ -233,3 +233,58 @@ def test_when_serve_with_workers_is_terminated_then_no_worker_is_left():
             break
         time.sleep(0.1)
     assert not any(Path(f"/proc/{w}").exists() for w in workers)
+
+
+def _served_by(pid: int, port: int) -> int:
+    """The established TCP connections to ``port`` whose socket process ``pid`` holds."""
+    inodes = set()
+    for path in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not Path(path).exists():
+            continue
+        for row in Path(path).read_text().splitlines()[1:]:
+            fields = row.split()
+            if int(fields[1].rsplit(":", 1)[1], 16) == port and fields[3] == "01":
+                inodes.add(fields[9])
+    held = 0
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = fd.readlink().name
+        except OSError:
+            continue
+        if target.startswith("socket:[") and target[8:-1] in inodes:
+            held += 1
+    return held
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux's /proc")
+def test_serve_hands_each_connection_to_the_worker_with_the_fewest_open():
+    import contextlib
+
+    proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
+                             "--workers", "2", "--no-motion"], stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        workers = _children(proc.pid)
+        with contextlib.ExitStack() as stack:
+
+            def client():
+                ws = stack.enter_context(connect(f"ws://127.0.0.1:{port}"))
+                assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+                return ws
+
+            first = [client() for _ in range(6)]  # held open together: three a worker
+            assert sorted(_served_by(w, port) for w in workers) == [3, 3]
+            assert _served_by(proc.pid, port) == 0  # the parent only hands them over
+            for ws in first[:3]:  # they went to alternate workers: 2 and 1 close
+                ws.close()
+            for _ in range(100):
+                if sum(_served_by(w, port) for w in workers) == 3:
+                    break
+                time.sleep(0.05)
+            for _ in range(3):  # the new ones fill the worker with fewer first
+                client()
+            assert sorted(_served_by(w, port) for w in workers) == [3, 3]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

@@ -118,8 +118,7 @@ def _body(args) -> int:
 
     def make(port: int) -> StreamServer:
         return StreamServer(settings, args.host, port, max_ahead_s=args.max_ahead or None,
-                            log=common.logger(args), reuse_port=workers > 1,
-                            admission=admission)
+                            log=common.logger(args), admission=admission)
 
     def ready(port: int) -> None:
         from .. import interrupts

@@ -109,10 +109,7 @@ def smoothed_weights(landmarks, au_names: list[str], times: np.ndarray, dynamics
     margin = max(pad, ease)
     first = int(math.floor(times[0] / step + 0.5))
     grid = np.arange(first - margin, first + len(times) + margin, dtype=np.float64) * step
-    flat = interpolate(landmarks, au_names, grid)
-    out = np.zeros(flat.shape, dtype=np.float64)
-    for offset, weight in zip(dynamics.offsets, dynamics.kernel):
-        out += weight * (flat if offset == 0.0 else interpolate(landmarks, au_names, grid + offset))
+    flat, out = _windowed(landmarks, au_names, grid, dynamics)
     # inside a plateau only contact AUs are on, summing to the contact's degree; before the
     # line and after it, nothing
     plateau = (flat[:, ~held].max(axis=1, initial=0.0) == 0.0) & (
@@ -124,6 +121,32 @@ def smoothed_weights(landmarks, au_names: list[str], times: np.ndarray, dynamics
     out[:, held] = np.maximum(out[:, held], flat[:, held])
     np.clip(out, 0.0, 1.0, out=out)
     return out[margin:margin + len(times)].astype(np.float32)
+
+
+#: at most this many frames' cross-fades are read in one call to interpolate: a stream's
+#: short windows read every tap at once (one call's overhead instead of nine), a whole
+#: take tap by tap (its nine-fold array would cost the memory of many frames)
+ONE_CALL_ROWS = 4096
+
+
+def _windowed(landmarks, au_names, grid: np.ndarray, dynamics: Dynamics):
+    """The cross-fade at ``grid`` and its average over the window's taps (float64); each
+    tap's cross-fade is the same whether read alone or with the others, so both ways give
+    the same numbers."""
+    offsets, kernel = dynamics.offsets, dynamics.kernel
+    if len(grid) * len(offsets) <= ONE_CALL_ROWS:
+        taps = interpolate(landmarks, au_names, np.concatenate([grid + o for o in offsets]))
+        taps = taps.reshape(len(offsets), len(grid), -1)
+        flat = taps[int(np.flatnonzero(offsets == 0.0)[0])]
+        read = lambda i: taps[i]  # noqa: E731
+    else:
+        flat = interpolate(landmarks, au_names, grid)
+        read = lambda i: (flat if offsets[i] == 0.0  # noqa: E731
+                          else interpolate(landmarks, au_names, grid + offsets[i]))
+    out = np.zeros(flat.shape, dtype=np.float64)
+    for i, weight in enumerate(kernel):
+        out += weight * read(i)
+    return flat, out
 
 
 def _gate(mask: np.ndarray, pad: int, step: float, reach: float) -> np.ndarray:

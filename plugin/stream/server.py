@@ -17,6 +17,8 @@ import contextlib
 import functools
 import http
 import json
+import os
+import socket
 import threading
 import time
 from collections import deque
@@ -115,10 +117,11 @@ class StreamServer:
 
     def __init__(self, settings=None, host: str = "127.0.0.1", port: int = 8765, *,
                  max_ahead_s: float | None = MAX_AHEAD_S, living_head: bool = True,
-                 log: Callable[[str], None] | None = None, reuse_port: bool = False,
-                 admission: Admission | None = None):
+                 log: Callable[[str], None] | None = None, admission: Admission | None = None):
         self.settings, self.host, self.port = settings, host, port
-        self.reuse_port = reuse_port
+        #: serve_workers: (channel, closed counts, this worker's index); the connections
+        #: come from the parent over the channel instead of a socket of this server's own
+        self.handoff: tuple | None = None
         self.admission = admission or Admission()
         self._turns = _Turns()
         self._stalled_lines = 0  # lines stopped for a client that did not read them
@@ -292,22 +295,39 @@ class StreamServer:
 
     async def run(self, ready: Callable[[int], None] | None = None) -> None:
         """Serve until ``stop``; ``ready`` is called with the port once listening."""
-        from websockets.asyncio.server import serve
-
         self.warm_up()
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
-        extra = {"reuse_port": True} if self.reuse_port else {}
-        async with serve(self._handler, self.host, self.port, max_size=MAX_MESSAGE,
-                         max_queue=MAX_QUEUE, compression=None, process_request=self._admit,
-                         **extra) as server:
+        with contextlib.ExitStack() as stack:
+            # handed connections: the server listens only on a Unix socket in a folder of
+            # this user's alone, which no client is told of; the parent's connections are
+            # served with its protocol factory
+            where = ({"sock": stack.enter_context(_private_unix_socket())} if self.handoff
+                     else {"host": self.host, "port": self.port})
+            await self._serve(ready, where)
+
+    async def _serve(self, ready, where: dict) -> None:
+        from websockets.asyncio.server import serve
+
+        async with serve(self._handler, max_size=MAX_MESSAGE, max_queue=MAX_QUEUE,
+                         compression=None, process_request=self._admit, **where) as server:
             self._server = server
-            self.port = server.sockets[0].getsockname()[1]
+            tasks = []
+            if self.handoff:
+                from .handoff import serve_handed
+
+                channel, closed, index = self.handoff
+                tasks.append(asyncio.ensure_future(serve_handed(
+                    channel, server.server._protocol_factory, closed, index, self._stop)))
+            else:
+                self.port = server.sockets[0].getsockname()[1]
             if ready:
                 ready(self.port)
             if self.parent is not None:
-                asyncio.get_running_loop().create_task(self._watch_parent())
+                tasks.append(asyncio.ensure_future(self._watch_parent()))
             await self._stop.wait()
+            for task in tasks:
+                task.cancel()
 
     async def _watch_parent(self) -> None:
         import os
@@ -342,6 +362,30 @@ class StreamServer:
         return self.port
 
 
+@contextlib.contextmanager
+def _private_unix_socket():
+    """A listening Unix socket no one can connect to: bound in a new folder of this user's
+    alone, then its name and the folder removed (it goes on listening, unreachable)."""
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="diviseme-serve-")
+    path = os.path.join(folder, "worker")
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        sock.bind(path)
+        sock.listen(1)
+    except OSError:
+        sock.close()
+        raise
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        with contextlib.suppress(OSError):
+            os.rmdir(folder)
+    with sock:
+        yield sock
+
+
 def serve_forever(server: StreamServer, ready: Callable[[int], None] | None = None) -> None:
     """Run ``server`` in this thread until interrupted."""
     asyncio.run(server.run(ready))
@@ -349,30 +393,37 @@ def serve_forever(server: StreamServer, ready: Callable[[int], None] | None = No
 
 def serve_workers(make: Callable[[int], StreamServer], host: str, port: int, workers: int,
                   ready: Callable[[int], None] | None = None) -> None:
-    """Serve from ``workers`` processes sharing one port (SO_REUSEPORT: the kernel spreads
-    the connections over them, a client staying with one), until interrupted.
-    ``make(port)`` builds each process's server."""
+    """Serve from ``workers`` processes, until interrupted: this process listens on the port
+    and hands each connection to the worker with the fewest open (stream/handoff.py), a
+    client staying with its worker. ``make(port)`` builds each process's server."""
     import multiprocessing
-    import os
     import signal
-    import socket
 
-    holder = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
-    holder.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
-    holder.bind((host, port))  # holds the port (0: a free one) until the workers listen
-    port = holder.getsockname()[1]
+    from .handoff import Dispatcher
+
+    listener = socket.create_server(
+        (host, port), family=socket.AF_INET6 if ":" in host else socket.AF_INET, backlog=512)
+    port = listener.getsockname()[1]
     context = multiprocessing.get_context("fork")
     up = context.Event()
     count = context.Value("i", 0)
+    closed = context.Array("i", workers)  # each worker's connections that have closed
+    pairs = [socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM) for _ in range(workers)]
 
     parent = os.getpid()
     clients = context.Value("i", 0)  # --max-clients counts the clients of every worker
 
-    def worker():
+    def worker(index: int):
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        listener.close()
+        for i, (ours, theirs) in enumerate(pairs):
+            ours.close()
+            if i != index:
+                theirs.close()
         server = make(port)
         server.parent = parent  # the worker stops when the process that started it is gone
+        server.handoff = (pairs[index][1], closed, index)
         server.admission.count = clients
 
         def listening(_port):
@@ -383,20 +434,25 @@ def serve_workers(make: Callable[[int], StreamServer], host: str, port: int, wor
 
         serve_forever(server, listening)
 
-    procs = [context.Process(target=worker, name=f"diviseme-serve-{i}", daemon=True)
-             for i in range(workers)]
+    procs = [context.Process(target=worker, args=(i,), name=f"diviseme-serve-{i}",
+                             daemon=True) for i in range(workers)]
     for proc in procs:
         proc.start()
+    for _ours, theirs in pairs:
+        theirs.close()
 
-    try:  # a signal (diviseme.interrupts, installed by the command) ends the wait: finally
+    try:  # a signal (diviseme.interrupts, installed by the command) ends the loop: finally
         # stops the workers
         up.wait(timeout=60)
-        holder.close()
         if ready:
             ready(port)
-        for proc in procs:
-            proc.join()
+        dispatcher = Dispatcher(listener, [ours for ours, _ in pairs], closed,
+                                lambda i: procs[i].is_alive())
+        dispatcher.run(lambda: any(proc.is_alive() for proc in procs))
     finally:
+        listener.close()
+        for ours, _theirs in pairs:
+            ours.close()
         for proc in procs:
             if proc.is_alive():
                 proc.terminate()
