@@ -41,7 +41,8 @@ def build_parser():
                         "first phones came (default 5; 0 turns the check off)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes serving clients on the one port (default: the number of "
-                        "CPUs, at most 4); a client stays with one")
+                        "CPUs, at most 4); each connection goes to the one with the fewest "
+                        "open, and stays with it")
     p.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
                    help="also let browser pages of this origin connect (http(s)://HOST[:PORT]; "
                         "null for file:// pages; * for every site, with a warning); repeatable")
