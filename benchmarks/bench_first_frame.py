@@ -25,6 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from process_figures import environment  # noqa: E402
+
 REPO = Path(__file__).resolve().parent.parent
 
 #: the phases of a first frame, timed in a child process (printed as JSON)
@@ -125,7 +128,7 @@ def main(argv: list[str] | None = None) -> dict:
         own, other, copied = head_copy(shot, tmp / "copy")
         shots = {own: shot, other: copied}
         # Dr.Jit's kernel cache and diviseme's caches, empty at first: the cold run fills them
-        env = dict(os.environ, DRJIT_CACHE_DIR=str(tmp / "drjit"),
+        env = dict(environment(), DRJIT_CACHE_DIR=str(tmp / "drjit"),
                    XDG_CACHE_HOME=str(tmp / "cache"))
         user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
         probe = user_cache / "diviseme" / "llvm-probe.json"

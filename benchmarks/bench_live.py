@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from process_figures import environment  # noqa: E402
+
 CLIENTS = int(os.environ.get("BENCH_LIVE_CLIENTS", "10"))
 FPS = 30
 CHUNK_S = 0.02
@@ -196,7 +199,8 @@ def main() -> dict:
     ahead, ahead_speech = _lookahead(pcm)
     first_ahead = _lookahead(pcm, True)[0] if PROVISIONAL else ahead
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
-                             "--fps", str(FPS), "--workers", WORKERS], stderr=subprocess.PIPE, text=True)
+                             "--fps", str(FPS), "--workers", WORKERS], stderr=subprocess.PIPE, text=True,
+                            env=environment())
     try:
         line = proc.stderr.readline()
         port = int(line.split("ws://127.0.0.1:")[1].split()[0])
