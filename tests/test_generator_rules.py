@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,3 +93,20 @@ def test_when_a_line_ends_in_speech_then_the_last_frame_is_at_rest():
 def test_start_frame_numbers_the_frames():
     tracks = generate(Utterance.from_items([("p", 0.1), ("A:", 0.2)]), fps=25, start_frame=86400)
     assert tracks.frames[0] == 86400 and tracks.end_frame == 86400 + len(tracks.times) - 1
+
+
+def test_the_smoothing_reads_its_taps_in_one_call_or_one_by_one_to_the_same_floats(monkeypatch):
+    """A stream's short windows read every tap of the cross-fade in one call, a whole take
+    tap by tap; the weights are the same floats either way."""
+    from diviseme.methods import dynamics
+    from diviseme.readers import read_utterance
+
+    line = read_utterance(Path(__file__).resolve().parent.parent / "sample_stages" / "shots"
+                          / "all-visemes" / "input.json")
+    at_once = generate(line, fps=30)  # about 100 frames: one call (9 taps x frames <= 4,096)
+    assert 9 * len(at_once.times) <= dynamics.ONE_CALL_ROWS
+    monkeypatch.setattr(dynamics, "ONE_CALL_ROWS", 0)
+    one_by_one = generate(line, fps=30)
+    assert at_once.weights.shape == one_by_one.weights.shape
+    assert np.array_equal(at_once.weights, one_by_one.weights)
+    assert at_once.weights.max() > 0.5  # the line speaks

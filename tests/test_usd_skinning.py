@@ -155,3 +155,24 @@ def test_when_the_sample_shot_is_baked_then_every_mesh_matches(repo_root):
             assert np.abs(mine[path][t] - baked).max() < TOL, (path, t)
     face = next(p for p in moving if p.endswith("/Face"))
     assert np.abs(mine[face][1017.0] - mine[face][1049.0]).max() > 0.1  # /A:/ vs /m/
+
+
+def test_the_blendshape_product_is_bit_for_bit_scipy_s_sparse_product(repo_root):
+    """Posing without importing scipy: the offsets' product in numpy adds each row's terms in
+    the order a CSR product does, so the points are the very floats scipy.sparse gave."""
+    from scipy import sparse
+
+    from diviseme.render.scene import open_stage
+
+    stage = open_stage(repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda")
+    shaped = [d for d in SkelPoser(stage).deformers.values() if d.shapes is not None]
+    assert len(shaped) >= 3
+    rng = np.random.default_rng(7)
+    for deformer in shaped:
+        m = deformer.shapes.matrix
+        csr = sparse.csr_matrix((m.values, (m.rows, m.cols)), shape=m.shape)
+        for _ in range(20):
+            w = rng.random(m.shape[1]) * (rng.random(m.shape[1]) < 0.5)
+            assert np.array_equal(m @ w, csr @ w)
+        for col in range(m.shape[1]):
+            assert np.array_equal(m.column(col), csr[:, [col]].toarray().ravel())
