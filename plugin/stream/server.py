@@ -299,9 +299,9 @@ class StreamServer:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         with contextlib.ExitStack() as stack:
-            # handed connections: the server listens only on a Unix socket in a folder of
-            # this user's alone, which no client is told of; the parent's connections are
-            # served with its protocol factory
+            # handed connections: the server listens only on a Unix socket whose name is
+            # gone, which no client can reach; the parent's connections are served with
+            # its protocol factory
             where = ({"sock": stack.enter_context(_private_unix_socket())} if self.handoff
                      else {"host": self.host, "port": self.port})
             await self._serve(ready, where)
@@ -330,8 +330,6 @@ class StreamServer:
                 task.cancel()
 
     async def _watch_parent(self) -> None:
-        import os
-
         while os.getppid() == self.parent:
             await asyncio.sleep(1.0)
         self._stop.set()
