@@ -7,13 +7,20 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["cache_folder", "digest", "file_identity", "layer_identity", "prune", "touch"]
+__all__ = ["cache_folder", "digest", "file_identity", "layer_identity", "prune", "switched_on",
+           "touch"]
 
 
 def cache_folder(name: str) -> Path:
     """$XDG_CACHE_HOME/diviseme/NAME (~/.cache when it is not set)."""
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "diviseme" / name
+
+
+def switched_on(variable: str) -> bool:
+    """Whether the cache the environment ``variable`` names is on (it is unless set to 0, off,
+    no or false)."""
+    return os.environ.get(variable, "1").strip().lower() not in ("0", "off", "no", "false")
 
 
 def file_identity(path: str | os.PathLike) -> str | None:

@@ -21,7 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from diviseme.disk_cache import cache_folder, digest, file_identity, layer_identity, prune, touch
+from diviseme.disk_cache import (
+    cache_folder,
+    digest,
+    file_identity,
+    layer_identity,
+    prune,
+    switched_on,
+    touch,
+)
 
 #: bumped whenever what is cached (or how it is made) changes, so old entries are not read
 VERSION = 1
@@ -29,8 +37,7 @@ KEEP = 256  # entries kept; the least recently used go first
 
 
 def enabled() -> bool:
-    return os.environ.get("DIVISEME_RENDER_CACHE", "1").strip().lower() not in ("0", "off",
-                                                                               "no", "false")
+    return switched_on("DIVISEME_RENDER_CACHE")
 
 
 def folder() -> Path:

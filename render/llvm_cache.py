@@ -18,8 +18,9 @@ LLVM_GLOBS = ("/usr/lib/*-linux-gnu/libLLVM*.so*", "/usr/lib/llvm-*/lib/libLLVM*
 
 def cache_file() -> Path:
     """$XDG_CACHE_HOME/diviseme/llvm-probe.json (~/.cache when it is not set)."""
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "diviseme" / "llvm-probe.json"
+    from diviseme.disk_cache import cache_folder
+
+    return cache_folder("llvm-probe.json")
 
 
 def installed() -> list[str]:

@@ -105,13 +105,12 @@ def _until(ws, kind: str) -> list[dict]:
             return out
 
 
-def test_when_arctic_is_streamed_over_a_websocket_in_real_time_then_the_weights_are_offline_sync_s(
-        shared_data, server, blocks):
-    audio, pcm = _pcm(shared_data, "arctic_a0009.wav")
-    got = []
+def _streamed_in_real_time(server, pcm: bytes, listen: dict) -> list[dict]:
+    """What the server answers to ``listen``, then ``pcm`` in 20 ms chunks at real-time pace,
+    then ``end``, up to its ``end`` (the ``ready`` after it checked)."""
     with connect(server) as ws:
         assert json.loads(ws.recv(timeout=30))["type"] == "ready"
-        ws.send(json.dumps({"type": "listen", "rate": 16000, "encoding": "pcm_s16le"}))
+        ws.send(json.dumps(listen))
         t0 = time.monotonic()
         for k, i in enumerate(range(0, len(pcm), CHUNK)):
             time.sleep(max(t0 + k * 0.02 - time.monotonic(), 0.0))
@@ -119,6 +118,14 @@ def test_when_arctic_is_streamed_over_a_websocket_in_real_time_then_the_weights_
         ws.send('{"type": "end"}')
         got = _until(ws, "end")
         assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+    return got
+
+
+def test_when_arctic_is_streamed_over_a_websocket_in_real_time_then_the_weights_are_offline_sync_s(
+        shared_data, server, blocks):
+    audio, pcm = _pcm(shared_data, "arctic_a0009.wav")
+    got = _streamed_in_real_time(server, pcm, {"type": "listen", "rate": 16000,
+                                               "encoding": "pcm_s16le"})
     frames = [m for m in got if m["type"] == "frame"]
     assert [m["type"] for m in got if m["type"] != "frame"] == ["end"]
     expected = [f.to_message() for f in offline_frames(
@@ -281,17 +288,8 @@ def test_when_a_client_does_not_ask_for_provisional_frames_then_its_stream_is_th
 def test_when_arctic_is_streamed_with_provisional_frames_then_final_frames_replace_them_and_equal_offline(
         shared_data, server, blocks):
     audio, pcm = _pcm(shared_data, "arctic_a0009.wav")
-    got = []
-    with connect(server) as ws:
-        assert json.loads(ws.recv(timeout=30))["type"] == "ready"
-        ws.send(json.dumps({"type": "listen", "rate": 16000, "provisional": True}))
-        t0 = time.monotonic()
-        for k, i in enumerate(range(0, len(pcm), CHUNK)):
-            time.sleep(max(t0 + k * 0.02 - time.monotonic(), 0.0))
-            ws.send(pcm[i:i + CHUNK])
-        ws.send('{"type": "end"}')
-        got = _until(ws, "end")
-        assert json.loads(ws.recv(timeout=30))["type"] == "ready"
+    got = _streamed_in_real_time(server, pcm, {"type": "listen", "rate": 16000,
+                                               "provisional": True})
     assert [m["type"] for m in got if m["type"] != "frame"] == ["end"]
     final = [m for m in got if m["type"] == "frame" and not m.get("provisional")]
     expected = [f.to_message() for f in offline_frames(

@@ -209,15 +209,24 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux's /proc")
-def test_when_serve_with_workers_is_terminated_then_no_worker_is_left():
+def _two_workers():
+    """`diviseme serve --workers 2` started: (process, port, the workers' pids)."""
     proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
                              "--workers", "2", "--no-motion"], stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stderr.readline()
         assert "2 workers" in line, line
-        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
-        workers = _children(proc.pid)
+        return proc, int(line.split("ws://127.0.0.1:")[1].split()[0]), _children(proc.pid)
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux's /proc")
+def test_when_serve_with_workers_is_terminated_then_no_worker_is_left():
+    proc, port, workers = _two_workers()
+    try:
         assert len(workers) == 2
         for _ in range(4):  # connections spread over the workers; each answers
             with connect(f"ws://127.0.0.1:{port}") as ws:
@@ -260,12 +269,8 @@ def _served_by(pid: int, port: int) -> int:
 def test_serve_hands_each_connection_to_the_worker_with_the_fewest_open():
     import contextlib
 
-    proc = subprocess.Popen([sys.executable, "-m", "diviseme", "serve", "--port", "0",
-                             "--workers", "2", "--no-motion"], stderr=subprocess.PIPE, text=True)
+    proc, port, workers = _two_workers()
     try:
-        line = proc.stderr.readline()
-        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
-        workers = _children(proc.pid)
         with contextlib.ExitStack() as stack:
 
             def client():

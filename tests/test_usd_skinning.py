@@ -157,14 +157,23 @@ def test_when_the_sample_shot_is_baked_then_every_mesh_matches(repo_root):
     assert np.abs(mine[face][1017.0] - mine[face][1049.0]).max() > 0.1  # /A:/ vs /m/
 
 
-def test_the_blendshape_product_is_bit_for_bit_scipy_s_sparse_product(repo_root):
+@pytest.mark.parametrize("head", ["sample shot", "ICT-FaceKit"])
+def test_the_blendshape_product_is_bit_for_bit_scipy_s_sparse_product(repo_root, shared_data,
+                                                                      head):
     """Posing without importing scipy: the offsets' product in numpy adds each row's terms in
-    the order a CSR product does, so the points are the very floats scipy.sparse gave."""
+    the order a CSR product does, so the points are the very floats scipy.sparse gave: on the
+    sample shot and on ICT-FaceKit's own head (its ARKit shapes on every part)."""
     from scipy import sparse
 
     from diviseme.render.scene import open_stage
 
-    stage = open_stage(repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda")
+    if head == "sample shot":
+        stage = open_stage(repo_root / "sample_stages" / "shots" / "all-visemes" / "shot.usda")
+    else:
+        path = shared_data / "heads" / "ict-facekit" / "ict-arkit-parts.usdc"
+        if not path.is_file():
+            pytest.skip(f"the ICT-FaceKit head is not at {path}")
+        stage = Usd.Stage.Open(str(path))
     shaped = [d for d in SkelPoser(stage).deformers.values() if d.shapes is not None]
     assert len(shaped) >= 3
     rng = np.random.default_rng(7)

@@ -274,6 +274,22 @@ class Stream:
             twin.living = self.living.fork()
         return twin
 
+    @property
+    def next_frame(self) -> int:
+        """The index (from the start frame) of the next frame this stream will make final."""
+        return self._next
+
+    def ended_with(self, phones, first: int, count: int) -> FrameRun:
+        """The frames ``first`` .. ``first + count - 1`` as they would be were the line to end
+        after ``phones`` (dicts of phone, start, end and stress), made on a fork: this stream
+        is left as it was (provisional frames for live audio). Silence so far rests."""
+        twin = self.fork()
+        twin._next = first  # its frames start here (the head's rate limiter from the last final)
+        for item in phones:
+            twin.add(item["phone"], item["start"], item["end"], item.get("stress"))
+        twin._spoke = True
+        return twin.end()[:count]
+
     # -- output -----------------------------------------------------------------------
 
     def _stress_final(self) -> int:

@@ -375,21 +375,17 @@ class Session:
         them (the rest keep their last values until their final frames come)."""
         stream = self.stream
         last = int(live.seconds / stream.step + 1e-9)  # the last frame the audio has reached
-        if last < self._provisional_to + PROVISIONAL_EVERY or last < stream._next:
+        if last < self._provisional_to + PROVISIONAL_EVERY or last < stream.next_frame:
             return []
-        first = max(stream._next, self._provisional_to + 1 - self._revise)
-        twin = stream.fork()
-        twin._next = first  # its frames start here (the head's rate limiter from the last final)
+        first = max(stream.next_frame, self._provisional_to + 1 - self._revise)
         try:
-            for item in live.provisional(beyond=self._revise * stream.step):
-                twin.add(item["phone"], item["start"], item["end"], item.get("stress"))
-            twin._spoke = True  # silence so far: the mouth rests
-            run = twin.end()
+            run = stream.ended_with(live.provisional(beyond=self._revise * stream.step),
+                                    first, max(last + 1 - first, 0))
         except InputError:  # pragma: no cover - the recogniser's phones are in order
             return []
         self._provisional_to = last
         out = []
-        for frame in run[:max(last + 1 - first, 0)]:
+        for frame in run:
             message = frame.to_message()
             message["provisional"] = True
             out.append(message)

@@ -15,10 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 from pathlib import Path
 
-from ..disk_cache import cache_folder, digest, layer_identity, prune, touch
+from ..disk_cache import cache_folder, digest, layer_identity, prune, switched_on, touch
 
 #: bumped whenever what is kept (or how a check decides) changes, so old facts are not read
 VERSION = 1
@@ -29,8 +28,7 @@ __all__ = ["enabled", "folder", "stage_key", "recall", "remember", "checked_usab
 
 
 def enabled() -> bool:
-    return os.environ.get("DIVISEME_HEAD_CACHE", "1").strip().lower() not in ("0", "off", "no",
-                                                                            "false")
+    return switched_on("DIVISEME_HEAD_CACHE")
 
 
 def folder() -> Path:
